@@ -1,0 +1,155 @@
+"""Orthogonal transformations of the plane and of space, batched.
+
+Every function returns a ``(K, d, d)`` tensor for ``K`` parameters, so that a whole family of
+candidates is built in one call. Angles are in radians. Conventions:
+
+* 2-D rotation by :math:`\\theta`: :math:`R_\\theta = [[\\cos\\theta, -\\sin\\theta],
+  [\\sin\\theta, \\cos\\theta]]`.
+* 2-D reflection across the line through the origin at angle :math:`\\psi` from the x-axis:
+  :math:`S_\\psi = R_{2\\psi} F` with :math:`F = \\mathrm{diag}(1, -1)`; its unit normal is
+  :math:`(-\\sin\\psi, \\cos\\psi)`.
+* 3-D rotation about the unit axis :math:`u` (right-handed, Rodrigues).
+* 3-D reflection across the plane with unit normal :math:`n`: :math:`I - 2 n n^\\top`.
+* 3-D rotoreflection about :math:`u`: :math:`R_u(\\theta)(I - 2 u u^\\top)`; at
+  :math:`\\theta = \\pi` it is the inversion :math:`-I`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+__all__ = [
+    "rotation_2d",
+    "reflection_2d",
+    "rotation_3d",
+    "reflection_3d",
+    "rotoreflection_3d",
+    "describe_matrix",
+    "perpendicular",
+]
+
+
+def _angles(angles, like: torch.Tensor | None = None, dtype=None, device=None) -> torch.Tensor:
+    if like is not None:
+        dtype, device = like.dtype, like.device
+    t = torch.as_tensor(angles, dtype=dtype or torch.get_default_dtype(), device=device)
+    return t.reshape(-1)
+
+
+def rotation_2d(angles, *, dtype=None, device=None) -> torch.Tensor:
+    """Planar rotations, ``(K,) -> (K, 2, 2)``."""
+    a = _angles(angles, dtype=dtype, device=device)
+    c, s = torch.cos(a), torch.sin(a)
+    return torch.stack([torch.stack([c, -s], -1), torch.stack([s, c], -1)], -2)
+
+
+def reflection_2d(line_angles, *, dtype=None, device=None) -> torch.Tensor:
+    """Reflections across lines through the origin at the given angles, ``(K,) -> (K, 2, 2)``."""
+    a = 2 * _angles(line_angles, dtype=dtype, device=device)
+    c, s = torch.cos(a), torch.sin(a)
+    return torch.stack([torch.stack([c, s], -1), torch.stack([s, -c], -1)], -2)
+
+
+def _unit(v: torch.Tensor, name: str) -> torch.Tensor:
+    norm = v.norm(dim=-1, keepdim=True)
+    if bool((norm <= 0).any()):
+        raise ValueError(f"{name} must be non-zero vectors")
+    return v / norm
+
+
+def rotation_3d(axes, angles) -> torch.Tensor:
+    """Rotations about unit axes, ``axes (K, 3) or (3,)``, ``angles (K,)`` -> ``(K, 3, 3)``."""
+    axes = torch.as_tensor(axes)
+    if not axes.is_floating_point():
+        axes = axes.to(torch.get_default_dtype())
+    a = _angles(angles, like=axes)
+    u = _unit(axes.reshape(-1, 3), "axes").expand(a.shape[0], 3) if axes.dim() == 1 else _unit(axes, "axes")
+    k = torch.zeros(u.shape[0], 3, 3, dtype=u.dtype, device=u.device)
+    k[:, 0, 1], k[:, 0, 2], k[:, 1, 2] = -u[:, 2], u[:, 1], -u[:, 0]
+    k = k - k.transpose(1, 2)
+    s, c = torch.sin(a)[:, None, None], torch.cos(a)[:, None, None]
+    eye = torch.eye(3, dtype=u.dtype, device=u.device)
+    return eye + s * k + (1 - c) * (k @ k)
+
+
+def reflection_3d(normals) -> torch.Tensor:
+    """Reflections across planes through the origin, ``normals (K, 3) or (3,)`` -> ``(K, 3, 3)``."""
+    n = torch.as_tensor(normals)
+    if not n.is_floating_point():
+        n = n.to(torch.get_default_dtype())
+    n = _unit(n.reshape(-1, 3), "normals")
+    return torch.eye(3, dtype=n.dtype, device=n.device) - 2 * n[:, :, None] * n[:, None, :]
+
+
+def rotoreflection_3d(axes, angles) -> torch.Tensor:
+    """Rotation about ``u`` composed with the reflection across the plane normal to ``u``."""
+    rot = rotation_3d(axes, angles)
+    u = torch.as_tensor(axes, dtype=rot.dtype, device=rot.device).reshape(-1, 3)
+    return rot @ reflection_3d(u.expand(rot.shape[0], 3))
+
+
+def perpendicular(u: torch.Tensor) -> torch.Tensor:
+    """A unit vector perpendicular to the unit 3-vector ``u`` (deterministic choice)."""
+    u = u / u.norm()
+    helper = torch.zeros_like(u)
+    helper[int(torch.argmin(u.abs()))] = 1.0
+    v = torch.linalg.cross(u, helper)
+    return v / v.norm()
+
+
+def _canonical_axis(v: torch.Tensor) -> torch.Tensor:
+    """Sign-normalise an axis so that its first clearly non-zero component is positive."""
+    for x in v:
+        if abs(float(x)) > 1e-6:
+            return v if float(x) > 0 else -v
+    return v
+
+
+def describe_matrix(m: torch.Tensor, atol: float = 1e-6) -> dict:
+    """Classify one orthogonal matrix.
+
+    Returns ``{"kind", "axis", "angle"}`` where ``kind`` is one of ``"identity"``, ``"rotation"``,
+    ``"reflection"``, ``"rotoreflection"``, ``"inversion"``. ``axis`` is the rotation axis (3-D
+    rotations and rotoreflections), the mirror's unit normal (reflections), or ``None`` (2-D
+    rotations, identity, inversion). ``angle`` is in ``[0, 2*pi)`` for rotations (about the
+    sign-normalised axis), in ``[0, pi)`` for 2-D mirror lines (the line's angle), and 0 for 3-D
+    reflections.
+    """
+    m = torch.as_tensor(m, dtype=torch.float64).cpu()
+    d = m.shape[-1]
+    det = float(torch.linalg.det(m))
+    eye = torch.eye(d, dtype=m.dtype)
+    if torch.allclose(m, eye, atol=atol):
+        return {"kind": "identity", "axis": None, "angle": 0.0}
+    if d == 2:
+        if det > 0:
+            ang = math.atan2(float(m[1, 0]), float(m[0, 0])) % (2 * math.pi)
+            return {"kind": "rotation", "axis": None, "angle": ang}
+        psi = (0.5 * math.atan2(float(m[1, 0]), float(m[0, 0]))) % math.pi
+        normal = [-math.sin(psi), math.cos(psi)]
+        return {"kind": "reflection", "axis": normal, "angle": psi}
+    if det < 0 and torch.allclose(m, -eye, atol=atol):
+        return {"kind": "inversion", "axis": None, "angle": math.pi}
+    proper = m if det > 0 else -m  # -m is a rotation by (angle + pi) about the same axis
+    skew = torch.stack([proper[2, 1] - proper[1, 2], proper[0, 2] - proper[2, 0], proper[1, 0] - proper[0, 1]])
+    cos_a = max(-1.0, min(1.0, (float(torch.trace(proper)) - 1) / 2))
+    if float(skew.norm()) > 1e-6:
+        axis = skew / skew.norm()
+    else:  # angle 0 or pi: axis from the symmetric part
+        sym = (proper + eye) / 2
+        axis = sym[int(torch.argmax(torch.diagonal(sym)))]
+        axis = axis / axis.norm()
+    sin_a = float(skew @ axis) / 2
+    ang = math.atan2(sin_a, cos_a)
+    canon = _canonical_axis(axis)
+    if not torch.equal(canon, axis):
+        axis, ang = canon, -ang
+    ang %= 2 * math.pi
+    if det > 0:
+        return {"kind": "rotation", "axis": axis.tolist(), "angle": ang}
+    ang = (ang + math.pi) % (2 * math.pi)  # m = -proper = R(angle+pi) * (-I); -I = R(pi) F_u
+    if abs(ang) < 1e-6 or abs(ang - 2 * math.pi) < 1e-6:
+        return {"kind": "reflection", "axis": axis.tolist(), "angle": 0.0}
+    return {"kind": "rotoreflection", "axis": axis.tolist(), "angle": ang}

@@ -1,1 +1,13 @@
-"""torchsym."""
+"""torchsym: discover the symmetries of an environment and turn them into equivariant networks.
+
+The path: ``report = torchsym.discover(points)`` finds the rotations and reflections that map a
+buffer of end-effector positions into itself; ``report.group`` is the exact matrix group they
+generate, with the representations that equivariant layers are built from.
+"""
+
+from .discovery import Candidate, SymmetryReport, discover, soft_confidence
+from .groups import Group
+
+__version__ = "0.1.0"
+
+__all__ = ["discover", "soft_confidence", "SymmetryReport", "Candidate", "Group", "__version__"]

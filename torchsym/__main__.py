@@ -1,0 +1,6 @@
+"""``python -m torchsym``."""
+import sys
+
+from .cli import main
+
+sys.exit(main())

@@ -1,0 +1,41 @@
+"""Accepted grid angles come in bands around true elements: find them on the circle."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+__all__ = ["circular_runs", "band_centres"]
+
+
+def circular_runs(mask: torch.Tensor) -> list[tuple[int, int]]:
+    """Maximal runs of ``True`` on a circular mask, as ``(start, length)`` (start may wrap)."""
+    m = mask.bool().cpu()
+    n = m.shape[0]
+    if n == 0 or not bool(m.any()):
+        return []
+    if bool(m.all()):
+        return [(0, n)]
+    # rotate so that index 0 is False: no run wraps any more
+    shift = int((~m).nonzero()[0])
+    r = torch.roll(m, -shift).to(torch.int8)
+    edges = torch.diff(torch.cat([torch.zeros(1, dtype=torch.int8), r, torch.zeros(1, dtype=torch.int8)]))
+    starts = (edges == 1).nonzero().flatten()
+    ends = (edges == -1).nonzero().flatten()
+    return [((int(s) + shift) % n, int(e - s)) for s, e in zip(starts, ends)]
+
+
+def band_centres(mask: torch.Tensor, params: torch.Tensor) -> tuple[list[float], list[float], bool]:
+    """Centre angle and width of every band; ``full`` when the whole circle is accepted."""
+    n = mask.shape[0]
+    runs = circular_runs(mask)
+    if runs and runs[0][1] == n:
+        return [], [], True
+    step = 2 * math.pi / n if n else 0.0
+    centres, widths = [], []
+    for start, length in runs:
+        first = float(params[start])
+        centres.append((first + step * (length - 1) / 2) % (2 * math.pi))
+        widths.append(step * length)
+    return centres, widths, False

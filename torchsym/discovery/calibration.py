@@ -1,0 +1,111 @@
+"""The calibrated test: a tolerance and a decision threshold derived from the buffer itself.
+
+The paper fixes a tolerance ``epsilon`` and accepts a candidate when more than ``Delta = 0.5`` of
+its transformed test points land within ``epsilon`` of the buffer. Both numbers depend on the
+scale, the density and the shape of the buffer (its Sec. IV-B). Here:
+
+1. **Split.** The buffer is split at random into two halves; each half in turn is the
+   *reference* (what "in the buffer" means) and the other the *held-out* test points (two-fold
+   cross-fitting, so every point is a test once). The identity is then a real test: a held-out
+   point is not in the reference set and matches it only as well as sampling allows.
+2. **Density-adaptive scale.** Each reference point ``b`` gets the radius ``s * rho_k(b)``, its
+   ``k``-th nearest-neighbour distance times one global factor ``s``, so sparse regions get wide
+   balls and dense regions narrow ones. ``s`` is set so that the identity hits a fraction
+   ``coverage`` of the held-out points: the tolerance is the one at which the buffer "contains"
+   fresh samples of itself. ``s`` is picked on every other held-out point and the identity's
+   baseline measured on the others, so the baseline is an honest estimate for fresh points.
+3. **Decision.** A true symmetry maps held-out points to points distributed like fresh samples
+   (when the density is symmetric; the adaptive scale absorbs smooth asymmetry), so its miss rate
+   ``m_g`` should match the identity's ``m_0 = 1 - coverage``. A candidate is accepted when
+   ``m_g <= m_0 + max(m_0 / 2, z * sigma)``, with ``sigma`` the standard error of the difference
+   of two binomial proportions on ``T`` tests: the miss rate must be neither significantly nor
+   substantially (more than 1.5 times) worse than the identity's.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from .membership import knn_distance, scaled_nn_distance
+
+__all__ = ["Calibration", "calibrate", "decision_threshold"]
+
+COVERAGE = 0.98  # the identity's target hit rate on held-out points
+KNN = 8  # neighbours for the local scale
+Z = 4.5  # one-sided z: many candidates (and every closure element) are tested
+
+
+@dataclass
+class Fold:
+    reference: torch.Tensor  # (Nr, d)
+    tests: torch.Tensor  # (T, d)
+    radius: torch.Tensor  # (Nr,) per-reference-point tolerance
+
+
+@dataclass
+class Calibration:
+    folds: list[Fold]
+    scale: float  # s: radius = s * knn distance
+    baseline: float  # the identity's confidence on the held-out tests
+    threshold: float  # accept iff confidence >= threshold
+
+    @property
+    def num_tests(self) -> int:
+        return sum(f.tests.shape[0] for f in self.folds)
+
+    @property
+    def median_radius(self) -> float:
+        return float(torch.cat([f.radius for f in self.folds]).median())
+
+    def confidence(self, matrices: torch.Tensor) -> torch.Tensor:
+        """Hard calibrated confidence of ``(K, d, d)`` matrices, ``(K,)``."""
+        hits = []
+        for f in self.folds:
+            moved = torch.einsum("kij,tj->kti", matrices.to(f.tests.dtype), f.tests)
+            hits.append(scaled_nn_distance(moved, f.reference, f.radius) <= 1)
+        return torch.cat(hits, dim=1).float().mean(dim=1)
+
+    def with_fixed_radius(self, epsilon: float) -> "Calibration":
+        folds = [Fold(f.reference, f.tests, torch.full_like(f.radius, epsilon)) for f in self.folds]
+        q = torch.cat([scaled_nn_distance(f.tests, f.reference, epsilon) for f in folds])
+        base = float((q <= 1).float().mean())
+        return Calibration(folds, 1.0, base, decision_threshold(base, q.numel()))
+
+
+def decision_threshold(baseline: float, num_tests: int, z: float = Z, baseline_tests: int | None = None) -> float:
+    """Accept iff confidence >= this: ``1 - (m0 + max(m0 / 2, z * sigma))``."""
+    m0 = max(1.0 - baseline, 0.5 / num_tests)
+    nb = baseline_tests or num_tests
+    sigma = math.sqrt(m0 * (1 - m0) * (1 / num_tests + 1 / nb))
+    return 1.0 - (m0 + max(0.5 * m0, z * sigma))
+
+
+def calibrate(points: torch.Tensor, *, num_tests: int | None, generator: torch.Generator,
+              max_reference: int = 8192, max_tests: int = 2048) -> Calibration:
+    n = points.shape[0]
+    perm = torch.randperm(n, generator=generator).to(points.device)
+    halves = [points[perm[: n // 2]], points[perm[n // 2 :]]]
+    total = min(n, num_tests if num_tests is not None else max_tests)
+    per_fold = [total // 2 + (total % 2), total // 2]
+    raw = []
+    for i, (ref, pool) in enumerate([(halves[0], halves[1]), (halves[1], halves[0])]):
+        ref = ref[:max_reference]
+        tests = pool[: per_fold[i]]
+        rho = knn_distance(ref, KNN)
+        positive = rho[rho > 0]
+        floor = float(positive.median()) * 1e-3 if positive.numel() else 1e-12
+        rho = rho.clamp_min(max(floor, 1e-12))
+        raw.append((ref, tests, rho, scaled_nn_distance(tests, ref, rho)))
+    # the scale is chosen on every other test point and the baseline measured on the rest: a
+    # quantile taken on the very points it is then evaluated on would flatter the identity
+    q = torch.cat([r[3] for r in raw])
+    pick = torch.zeros(q.numel(), dtype=torch.bool, device=q.device)
+    pick[::2] = True
+    scale = max(float(torch.quantile(q[pick].double(), COVERAGE)), 1e-9)
+    folds = [Fold(ref, tests, rho * scale) for ref, tests, rho, _ in raw]
+    held = q[~pick] if bool((~pick).any()) else q
+    baseline = float((held <= scale).float().mean())
+    return Calibration(folds, scale, baseline, decision_threshold(baseline, q.numel(), baseline_tests=held.numel()))

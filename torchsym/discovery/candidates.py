@@ -1,0 +1,180 @@
+"""Candidate families: one-parameter sets of orthogonal maps scored by one angular sweep.
+
+Every family is ``g(theta) = R_u(theta) @ P`` for a sweep axis ``u`` (2-D: the plane's normal),
+a fixed pre-map ``P`` and ``theta`` on a grid over ``[0, 2*pi)``. With ``P`` chosen well these
+families cover O(2) and O(3):
+
+===================  ==========================  =============================================
+family               ``P``                        ``g(theta)``
+===================  ==========================  =============================================
+``rotation``         ``I``                        rotation by ``theta`` about ``u``
+``reflection``       ``F = diag(1, -1)`` (2-D)    reflection across the line at ``theta / 2``
+``mirror``           ``I - 2 v v^T``, ``v ⟂ u``   reflection across the plane containing ``u``
+                                                  with normal ``R_u(theta / 2) v``
+``rotoreflection``   ``I - 2 u u^T``              rotoreflection about ``u`` (``theta = 0``: the
+                                                  mirror normal to ``u``; ``pi``: inversion)
+``flip``             ``R_w(pi)``, ``w = u × v``   half-turn about the axis ``R_u(theta / 2) w``
+                                                  perpendicular to ``u``
+===================  ==========================  =============================================
+
+A 3-D symmetry ``g`` of a cloud whose second-moment matrix has a non-degenerate eigenvector
+``u`` maps ``u`` to ``±u`` (``g`` commutes with the moment matrix), so the four 3-D families
+about ``u`` contain *every* symmetry of such a cloud.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from ..transforms import perpendicular, reflection_3d, rotation_2d, rotation_3d
+
+__all__ = ["Family", "planar_families", "spatial_families", "grid_count", "principal_axes"]
+
+
+def grid_count(increment: float) -> int:
+    """Number of grid angles ``k * increment`` in ``[0, 2*pi)`` (the paper's while-loop)."""
+    return int(math.ceil(2 * math.pi / increment - 1e-12))
+
+
+@dataclass
+class Family:
+    """A one-parameter family ``g(theta) = R_axis(theta) @ pre`` (see the module docstring)."""
+
+    name: str
+    kind: str  # rotation | reflection | mirror | rotoreflection | flip
+    axis: torch.Tensor | None  # unit 3-vector, None in 2-D
+    pre: torch.Tensor  # (d, d)
+    aux: torch.Tensor | None = None  # the fixed perpendicular v (3-D mirror / flip families)
+
+    @property
+    def dim(self) -> int:
+        return self.pre.shape[0]
+
+    def rotations(self, thetas: torch.Tensor) -> torch.Tensor:
+        thetas = thetas.to(self.pre.dtype)
+        if self.axis is None:
+            return rotation_2d(thetas, dtype=self.pre.dtype, device=self.pre.device)
+        return rotation_3d(self.axis.expand(thetas.shape[0], 3), thetas)
+
+    def matrices(self, thetas: torch.Tensor) -> torch.Tensor:
+        """``(K,) -> (K, d, d)``."""
+        return self.rotations(thetas) @ self.pre
+
+    def describe(self, thetas: torch.Tensor) -> list[dict]:
+        """Kind, unit axis/normal and angle of each member, in the report's vocabulary."""
+        thetas = thetas.to(self.pre.dtype)
+        out = []
+        if self.kind == "rotation":
+            ax = None if self.axis is None else self.axis.tolist()
+            return [{"kind": "rotation", "axis": ax, "angle": float(t)} for t in thetas]
+        if self.kind == "reflection":  # 2-D mirror line at theta / 2
+            for t in thetas:
+                psi = float(t) / 2
+                out.append({"kind": "reflection", "axis": [-math.sin(psi), math.cos(psi)], "angle": psi})
+            return out
+        if self.kind == "rotoreflection":
+            return [{"kind": "rotoreflection", "axis": self.axis.tolist(), "angle": float(t)} for t in thetas]
+        # mirror / flip: a direction that turns with theta / 2 about the axis
+        base = self.aux if self.kind == "mirror" else torch.linalg.cross(self.axis, self.aux)
+        dirs = rotation_3d(self.axis.expand(thetas.shape[0], 3), thetas / 2) @ base
+        kind = "reflection" if self.kind == "mirror" else "rotation"
+        for t, v in zip(thetas, dirs):
+            angle = float(t) / 2 if kind == "reflection" else math.pi
+            out.append({"kind": kind, "axis": v.tolist(), "angle": angle})
+        return out
+
+
+def planar_families(*, dtype=torch.float64, device=None, reflections: bool = True) -> list[Family]:
+    eye = torch.eye(2, dtype=dtype, device=device)
+    fams = [Family("rotation", "rotation", None, eye)]
+    if reflections:
+        flip = torch.diag(torch.tensor([1.0, -1.0], dtype=dtype, device=device))
+        fams.append(Family("reflection", "reflection", None, flip))
+    return fams
+
+
+def _axis_label(u: torch.Tensor) -> str:
+    names = {0: "x", 1: "y", 2: "z"}
+    nz = (u.abs() > 1e-9).nonzero().flatten().tolist()
+    if len(nz) == 1:
+        return names[nz[0]]
+    return "(" + ", ".join(f"{float(c):+.3f}" for c in u) + ")"
+
+
+def spatial_families(axis: torch.Tensor, kinds=("rotation", "mirror", "rotoreflection", "flip")) -> list[Family]:
+    """The 3-D families about one unit axis."""
+    u = axis / axis.norm()
+    v = perpendicular(u)
+    label = _axis_label(u)
+    eye = torch.eye(3, dtype=u.dtype, device=u.device)
+    pres = {
+        "rotation": eye,
+        "mirror": reflection_3d(v)[0],
+        "rotoreflection": reflection_3d(u)[0],
+        "flip": rotation_3d(torch.linalg.cross(u, v), torch.tensor([math.pi], dtype=u.dtype))[0],
+    }
+    titles = {
+        "rotation": f"rotation about {label}",
+        "mirror": f"mirror planes containing {label}",
+        "rotoreflection": f"rotoreflection about {label}",
+        "flip": f"half-turns perpendicular to {label}",
+    }
+    return [Family(titles[k], k, u, pres[k], aux=v) for k in kinds]
+
+
+def _gaps(vals: torch.Tensor) -> torch.Tensor:
+    """Distance of each eigenvalue to the nearest other one, ``(..., 3) -> (..., 3)``."""
+    d = (vals[..., :, None] - vals[..., None, :]).abs()
+    d = d.masked_fill(torch.eye(3, dtype=torch.bool, device=vals.device), float("inf"))
+    return d.min(dim=-1).values
+
+
+def principal_axes(points: torch.Tensor, *, generator: torch.Generator | None = None, resamples: int = 32,
+                   z: float = 6.0):
+    """Eigen-analysis of the second-moment matrix about the origin.
+
+    Any symmetry commutes with the second-moment matrix, so it maps an eigenvector whose
+    eigenvalue is simple to plus or minus itself. Returns ``(axes, unique)``: the ``(3, 3)``
+    eigenvectors as rows, and the index of the eigenvector whose eigenvalue is most separated
+    from the others, if that gap exceeds ``z`` bootstrap standard errors; else ``None`` (the
+    moment matrix is isotropic within sampling noise and says nothing about the axes).
+    """
+    p = points.to(torch.float64)
+    m = p.T @ p / p.shape[0]
+    vals, vecs = torch.linalg.eigh(m)
+    gaps = _gaps(vals)
+    best = int(torch.argmax(gaps))
+    idx = torch.randint(p.shape[0], (resamples, p.shape[0]), generator=generator).to(p.device)
+    boot = p[idx]
+    bm = boot.transpose(1, 2) @ boot / p.shape[0]
+    bvals, bvecs = torch.linalg.eigh(bm)
+    noise = float(_gaps(bvals)[:, best].std())
+    if float(gaps[best]) <= z * noise + 1e-12:
+        return vecs.T.contiguous(), None
+    axes = vecs.T.contiguous()
+    # snap the unique axis to a simple direction when it lies within its own sampling spread
+    u = axes[best]
+    spread = float(torch.acos((bvecs[:, :, best] @ u).abs().clamp(max=1.0)).pow(2).mean().sqrt())
+    simple = _simple_directions(u.dtype, u.device)
+    cos = (simple @ u).abs()
+    k = int(torch.argmax(cos))
+    if float(torch.acos(cos[k].clamp(max=1.0))) <= max(4 * spread, 1e-9):
+        axes[best] = simple[k]
+    return axes, best
+
+
+def _simple_directions(dtype, device) -> torch.Tensor:
+    """Coordinate axes, face diagonals and body diagonals (unit vectors, one sign each)."""
+    vs = []
+    for a in (-1, 0, 1):
+        for b in (-1, 0, 1):
+            for c in (0, 1):
+                v = (a, b, c)
+                if v == (0, 0, 0) or (c == 0 and (b < 0 or (b == 0 and a < 0))):
+                    continue
+                vs.append(v)
+    t = torch.tensor(vs, dtype=dtype, device=device)
+    return t / t.norm(dim=1, keepdim=True)

@@ -1,0 +1,205 @@
+"""What discovery found: every candidate, the accepted ones, the group, parameters, timings."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import torch
+
+from ..groups import Group
+
+__all__ = ["Candidate", "FamilyResult", "SymmetryReport"]
+
+FORMAT = "torchsym.SymmetryReport/1"
+
+
+@dataclass
+class Candidate:
+    """One tested transformation."""
+
+    family: str
+    kind: str  # rotation | reflection | rotoreflection
+    axis: list | None  # rotation axis or mirror normal (unit); None for 2-D rotations
+    angle: float
+    matrix: torch.Tensor
+    confidence: float
+    accepted: bool
+
+
+@dataclass
+class FamilyResult:
+    """The scores of one candidate family (a sweep over angles, or a fixed list of matrices)."""
+
+    name: str
+    kind: str
+    params: torch.Tensor  # (A,) sweep angle of each member
+    matrices: torch.Tensor  # (A, d, d)
+    confidence: torch.Tensor  # (A,)
+    accepted: torch.Tensor  # (A,) bool
+    describe: list = field(default_factory=list)  # per member: {"kind", "axis", "angle"}
+
+    def candidates(self) -> list[Candidate]:
+        return [
+            Candidate(self.name, d["kind"], d["axis"], float(d["angle"]), self.matrices[i],
+                      float(self.confidence[i]), bool(self.accepted[i]))
+            for i, d in enumerate(self.describe)
+        ]
+
+    def to_dict(self) -> dict:
+        return {
+            "name": self.name,
+            "kind": self.kind,
+            "params": self.params.tolist(),
+            "matrices": self.matrices.tolist(),
+            "confidence": self.confidence.tolist(),
+            "accepted": self.accepted.tolist(),
+            "describe": self.describe,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "FamilyResult":
+        return cls(
+            name=str(d["name"]),
+            kind=str(d["kind"]),
+            params=torch.tensor(d["params"], dtype=torch.float64),
+            matrices=torch.tensor(d["matrices"], dtype=torch.float64),
+            confidence=torch.tensor(d["confidence"], dtype=torch.float64),
+            accepted=torch.tensor(d["accepted"], dtype=torch.bool),
+            describe=list(d["describe"]),
+        )
+
+
+@dataclass
+class SymmetryReport:
+    """The result of :func:`torchsym.discover`.
+
+    Attributes:
+        method: ``"paper"`` or ``"calibrated"``.
+        dim: 2 or 3.
+        num_points: buffer size.
+        params: the parameters used; for the calibrated mode also the tolerance it derived
+            (``scale``, ``median_radius``), the identity's ``baseline`` and the ``threshold``.
+        families: per family, the confidence of every tested member.
+        elements: the refined accepted elements, as dicts (kind, axis, angle, confidence, matrix).
+        group: the exact :class:`~torchsym.Group` the accepted elements generate.
+        timings: seconds per stage.
+    """
+
+    method: str
+    dim: int
+    num_points: int
+    params: dict
+    families: list[FamilyResult]
+    elements: list[dict]
+    group: Group
+    timings: dict
+
+    @property
+    def candidates(self) -> list[Candidate]:
+        """Every tested transformation."""
+        return [c for fam in self.families for c in fam.candidates()]
+
+    @property
+    def accepted(self) -> list[Candidate]:
+        """The tested transformations whose confidence passed the threshold."""
+        return [c for fam in self.families for c in fam.candidates() if c.accepted]
+
+    # --- serialisation -------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        return {
+            "format": FORMAT,
+            "method": self.method,
+            "dim": self.dim,
+            "num_points": self.num_points,
+            "params": self.params,
+            "families": [f.to_dict() for f in self.families],
+            "elements": [{**e, "matrix": torch.as_tensor(e["matrix"]).tolist()} for e in self.elements],
+            "group": self.group.to_dict(),
+            "timings": self.timings,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "SymmetryReport":
+        if not isinstance(d, dict) or d.get("format") != FORMAT:
+            raise ValueError(f"not a torchsym symmetry report (expected format {FORMAT!r})")
+        try:
+            return cls(
+                method=str(d["method"]),
+                dim=int(d["dim"]),
+                num_points=int(d["num_points"]),
+                params=dict(d["params"]),
+                families=[FamilyResult.from_dict(f) for f in d["families"]],
+                elements=list(d["elements"]),
+                group=Group.from_dict(d["group"]),
+                timings=dict(d["timings"]),
+            )
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"corrupt symmetry report: {exc!r}") from exc
+
+    def save(self, path) -> Path:
+        """Write the report as JSON (atomically: a crash leaves no half-written file)."""
+        path = Path(path)
+        text = json.dumps(self.to_dict())
+        fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=".tmp-", suffix=".json")
+        try:
+            with os.fdopen(fd, "w") as fh:
+                fh.write(text)
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+        return path
+
+    @classmethod
+    def load(cls, path) -> "SymmetryReport":
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except FileNotFoundError:
+            raise
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise ValueError(f"{path} is not a valid symmetry report (corrupt or truncated JSON: {exc})") from exc
+        try:
+            return cls.from_dict(data)
+        except ValueError as exc:
+            raise ValueError(f"{path}: {exc}") from exc
+
+    # --- display ---------------------------------------------------------------------------
+    def __str__(self) -> str:
+        p = self.params
+        lines = [f"SymmetryReport: {self.dim}-D buffer of {self.num_points} points, method={self.method!r}"]
+        if self.method == "paper":
+            lines.append(f"  epsilon={p['epsilon']:g}  threshold={p['threshold']:g}  num_tests={p['num_tests']}"
+                         f"  angle_increment={p['angle_increment']:g}")
+        else:
+            lines.append(f"  tolerance: {p['scale']:.3g} x {p['knn']}-NN distance (median radius "
+                         f"{p['median_radius']:.3g}); identity confidence {p['baseline']:.3f}; "
+                         f"accept if confidence >= {p['threshold']:.3f}; {p['num_tests']} held-out tests")
+        lines.append(f"  {'family':<40} {'tested':>6} {'accepted':>8}  max conf  accepted angles (deg)")
+        for fam in self.families:
+            acc = fam.accepted
+            n_acc = int(acc.sum())
+            angles = ""
+            if n_acc == acc.numel() and n_acc > 1:
+                angles = "all"
+            elif n_acc:
+                degs = [math.degrees(float(d["angle"])) for d, a in zip(fam.describe, acc.tolist()) if a]
+                angles = ", ".join(f"{x:.0f}" for x in degs[:8]) + (" ..." if len(degs) > 8 else "")
+            lines.append(f"  {fam.name:<40} {acc.numel():>6} {n_acc:>8}  {float(fam.confidence.max()):8.3f}  {angles}")
+        lines.append(f"  group: {self.group.name} (order {self.group.order})")
+        for e in self.elements:
+            ax = "" if e.get("axis") is None else " axis (" + ", ".join(f"{c:+.3f}" for c in e["axis"]) + ")"
+            lines.append(f"    {e['kind']:<15}{ax} angle {math.degrees(e['angle']):7.2f} deg"
+                         f"  confidence {e['confidence']:.3f}")
+        t = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in self.timings.items())
+        lines.append(f"  timings: {t}")
+        return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        return f"SymmetryReport(method={self.method!r}, dim={self.dim}, group={self.group.name!r})"

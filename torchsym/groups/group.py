@@ -1,0 +1,945 @@
+"""Exact matrix groups in O(2) and O(3).
+
+A :class:`Group` is either
+
+* **finite**: an explicit ``(|G|, d, d)`` float64 tensor of orthogonal matrices, closed under
+  products, with the identity as element 0; or
+* **continuous**: every rotation about one axis :math:`u` (in 2-D: every rotation) times a finite
+  set :math:`H` of coset representatives, each mapping :math:`u` to :math:`\\pm u`,
+
+  .. math:: G = \\{ R_u(\\theta)\\, h \\;:\\; \\theta \\in [0, 2\\pi),\\ h \\in H \\}.
+
+  Modulo the rotations about :math:`u` a coset is fixed by its determinant and by whether it fixes
+  or reverses :math:`u`, so :math:`|H| \\le 4`. :meth:`Group.discretize` turns it into the finite
+  subgroup :math:`\\{R_u(2\\pi k/n)\\, h\\}`.
+
+Names (:attr:`Group.name`, computed from the elements, see :mod:`torchsym.groups.naming`):
+2-D ``C1``, ``Cn``, ``Dn`` (``D1`` is one reflection), ``SO(2)``, ``O(2)``; 3-D Schoenflies
+``C1``, ``Ci``, ``Cs``, ``Cn``, ``Cnv``, ``Cnh``, ``S2n``, ``Dn``, ``Dnh``, ``Dnd``, ``T``,
+``Td``, ``Th``, ``O``, ``Oh``, ``I``, ``Ih``, and for continuous groups ``Cinf``, ``Cinfv``,
+``Cinfh``, ``Dinf``, ``Dinfh``.
+
+Example:
+    >>> import math, torch
+    >>> from torchsym.groups import Group
+    >>> from torchsym.transforms import rotation_2d
+    >>> Group.from_matrices(rotation_2d([math.pi / 2 + 3e-4], dtype=torch.float64))
+    Group(name='C4', dim=2, order=4)
+    >>> Group.o2().discretize(8).order
+    16
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from torchsym.groups.naming import continuous_name, element_orders, planar_name, schoenflies_name
+from torchsym.transforms import (
+    describe_matrix,
+    reflection_2d,
+    reflection_3d,
+    rotation_2d,
+    rotation_3d,
+    rotoreflection_3d,
+)
+
+__all__ = ["ContinuousGroupError", "Group"]
+
+_DTYPE = torch.float64
+_MERGE_TOL = 1e-6  # two elements closer than this (Frobenius) are the same element
+_EXACT_TOL = 1e-10  # a closure whose products match its elements this well is exact
+_FORMAT = "torchsym.Group"
+_VERSION = 1
+_TYPE_ORDER = ((1, 1), (1, -1), (-1, 1), (-1, -1))
+
+
+class ContinuousGroupError(ValueError):
+    """An operation needs the finite list of elements, but the group is continuous."""
+
+
+# ----------------------------------------------------------------------------- validation
+
+
+def _check_dim(dim, name: str = "dim") -> int:
+    if isinstance(dim, bool) or not isinstance(dim, (int, np.integer)) or int(dim) not in (2, 3):
+        raise ValueError(f"{name} must be 2 or 3, got {dim!r}")
+    return int(dim)
+
+
+def _check_count(n, name: str) -> int:
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
+        raise TypeError(f"{name} must be an int, got {type(n).__name__} {n!r}")
+    if n < 1:
+        raise ValueError(f"{name} must be >= 1, got {n}")
+    return int(n)
+
+
+def _check_atol(atol, name: str = "atol") -> float:
+    if (
+        isinstance(atol, bool)
+        or not isinstance(atol, (int, float))
+        or not math.isfinite(atol)
+        or atol <= 0
+    ):
+        raise ValueError(f"{name} must be a finite number > 0, got {atol!r}")
+    return float(atol)
+
+
+def _to_tensor(x, name: str) -> torch.Tensor:
+    if isinstance(x, torch.Tensor):
+        t = x.detach().cpu()
+        if t.is_complex() or t.dtype == torch.bool:
+            raise ValueError(f"{name} must hold real numbers, got dtype {t.dtype}")
+        return t.to(_DTYPE)
+    if isinstance(x, (list, tuple)) and x and all(isinstance(v, torch.Tensor) for v in x):
+        try:
+            return torch.stack([_to_tensor(v, name) for v in x])
+        except RuntimeError as exc:
+            raise ValueError(f"{name} must be a (K, d, d) array of numbers: {exc}") from None
+    try:
+        a = np.asarray(x)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a (K, d, d) array of numbers: {exc}") from None
+    if a.dtype.kind not in "iuf":
+        raise ValueError(f"{name} must hold real numbers, got dtype {a.dtype}")
+    return torch.from_numpy(a.astype(np.float64))
+
+
+def _as_matrices(mats, name: str, dim: int | None = None) -> torch.Tensor:
+    """Validate ``mats`` as ``(K, d, d)`` (or one ``(d, d)``) real finite matrices, d in {2, 3}."""
+    if isinstance(mats, (list, tuple)) and len(mats) == 0:
+        if dim is None:
+            raise ValueError(f"{name} is empty: pass dim=2 or dim=3 to say which space")
+        return torch.zeros(0, dim, dim, dtype=_DTYPE)
+    t = _to_tensor(mats, name)
+    if t.dim() == 2:
+        t = t.unsqueeze(0)
+    if t.dim() != 3 or t.shape[1] != t.shape[2] or t.shape[1] not in (2, 3):
+        raise ValueError(
+            f"{name} must have shape (K, d, d) with d in {{2, 3}}, got {tuple(t.shape)}"
+        )
+    if dim is not None and t.shape[1] != dim:
+        raise ValueError(
+            f"{name} must hold {dim}x{dim} matrices (dim={dim}), got shape {tuple(t.shape)}"
+        )
+    bad = ~torch.isfinite(t).flatten(1).all(1)
+    if bool(bad.any()):
+        raise ValueError(f"{name}[{int(torch.nonzero(bad)[0])}] has non-finite entries")
+    return t
+
+
+def _check_orthogonal(m: torch.Tensor, name: str, atol: float) -> None:
+    if m.shape[0] == 0:
+        return
+    eye = torch.eye(m.shape[-1], dtype=m.dtype)
+    err = (m.transpose(1, 2) @ m - eye).abs().amax((1, 2))
+    bad = torch.nonzero(err > atol).flatten()
+    if bad.numel():
+        i = int(bad[0])
+        raise ValueError(
+            f"{name}[{i}] is not orthogonal: max |M^T M - I| = {float(err[i]):.3g} > atol={atol:g}"
+        )
+
+
+def _orthonormalise(m: torch.Tensor) -> torch.Tensor:
+    """Nearest orthogonal matrices (polar factor), ``(K, d, d) -> (K, d, d)``."""
+    if m.shape[0] == 0:
+        return m
+    u, _, vh = torch.linalg.svd(m)
+    return u @ vh
+
+
+def _clean(m: torch.Tensor) -> torch.Tensor:
+    """Round entries within 1e-12 of 0, +-1/2, +-1 to those values (cosmetic, keeps exactness)."""
+    m = m.clone()
+    for v in (0.0, 0.5, -0.5, 1.0, -1.0):
+        m[(m - v).abs() < 1e-12] = v
+    return m
+
+
+# ----------------------------------------------------------------------------- snapping
+
+
+def _snap_angle(theta: float, atol: float, max_order: int) -> tuple[float, bool]:
+    """Nearest ``2 pi k / n`` with the smallest ``n <= max_order`` within ``atol``."""
+    two_pi = 2 * math.pi
+    theta %= two_pi
+    for n in range(1, max_order + 1):
+        cand = two_pi * round(theta * n / two_pi) / n
+        if abs(theta - cand) <= atol:
+            return cand % two_pi, True
+    return theta, False
+
+
+def _build_candidate_axes() -> torch.Tensor:
+    """Unit axes worth snapping to, both signs: entries in {0, +-1}, icosahedral, in-plane pi/12."""
+    vecs: list[tuple[float, float, float]] = []
+    vecs += [v for v in itertools.product((-1.0, 0.0, 1.0), repeat=3) if any(v)]
+    phi = (1 + 5**0.5) / 2
+    for base in ((0.0, 1.0, phi), (0.0, 1.0, phi * phi), (1.0, phi, phi * phi)):
+        for perm in itertools.permutations(base):
+            for signs in itertools.product((-1.0, 1.0), repeat=3):
+                vecs.append(tuple(s * c for s, c in zip(signs, perm)))
+    for i, j in ((0, 1), (1, 2), (0, 2)):
+        for k in range(24):
+            v = [0.0, 0.0, 0.0]
+            v[i], v[j] = math.cos(math.pi * k / 12), math.sin(math.pi * k / 12)
+            vecs.append(tuple(v))
+    t = torch.tensor(vecs, dtype=_DTYPE)
+    t = t / t.norm(dim=1, keepdim=True)
+    return torch.unique(torch.round(t, decimals=12), dim=0)
+
+
+_CANDIDATE_AXES = _build_candidate_axes()
+
+
+def _snap_axis(axis: torch.Tensor, atol: float) -> tuple[torch.Tensor, bool]:
+    best = int(torch.argmax(_CANDIDATE_AXES @ axis))
+    cand = _CANDIDATE_AXES[best]
+    if float((cand - axis).abs().max()) <= atol:
+        return cand.clone(), True
+    return axis, False
+
+
+def _snap_matrix(
+    m: torch.Tensor, atol: float, max_order: int, snap_axes: bool
+) -> tuple[torch.Tensor, dict]:
+    """Rebuild one orthogonal matrix from its snapped (kind, axis, angle)."""
+    d = m.shape[-1]
+    info = describe_matrix(m, atol=1e-12)
+    kind = info["kind"]
+    out = {"kind": kind, "angle": None, "angle_snapped": True, "axis_snapped": False}
+    eye = torch.eye(d, dtype=_DTYPE)
+    if kind == "identity":
+        return eye, out
+    if d == 2:
+        if kind == "rotation":
+            a, ok = _snap_angle(info["angle"], atol, max_order)
+            out.update(angle=info["angle"], angle_snapped=ok)
+            return rotation_2d([a], dtype=_DTYPE)[0], out
+        two_psi, _ = _snap_angle(2 * info["angle"], atol, max_order)
+        return reflection_2d([two_psi / 2], dtype=_DTYPE)[0], out
+    if kind == "inversion":
+        return -eye, out
+    axis = torch.tensor(info["axis"], dtype=_DTYPE)
+    if snap_axes:
+        axis, out["axis_snapped"] = _snap_axis(axis, atol)
+    if kind == "reflection":
+        return reflection_3d(axis)[0], out
+    a, ok = _snap_angle(info["angle"], atol, max_order)
+    out.update(angle=info["angle"], angle_snapped=ok)
+    if kind == "rotation":
+        return rotation_3d(axis, [a])[0], out
+    if a == 0.0:
+        return reflection_3d(axis)[0], out
+    if abs(a - math.pi) < 1e-15:
+        return -eye, out
+    return rotoreflection_3d(axis, [a])[0], out
+
+
+# ----------------------------------------------------------------------------- closure
+
+
+def _match(queries: torch.Tensor, elements: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Nearest element for each query: ``(index (Q,), max-abs distance (Q,))``."""
+    q = queries.reshape(queries.shape[0], -1)
+    e = elements.reshape(elements.shape[0], -1)
+    e_sq = (e * e).sum(1)
+    idx = torch.empty(q.shape[0], dtype=torch.long)
+    step = max(1, 4_000_000 // max(1, e.shape[0]))
+    for s in range(0, q.shape[0], step):
+        qs = q[s : s + step]
+        d2 = (qs * qs).sum(1, keepdim=True) + e_sq[None] - 2 * qs @ e.T
+        idx[s : s + step] = torch.argmin(d2, dim=1)
+    dist = (
+        (queries - elements[idx]).abs().amax((1, 2)) if q.shape[0] else torch.zeros(0, dtype=_DTYPE)
+    )
+    return idx, dist
+
+
+def _new_elements(cand: torch.Tensor, known: torch.Tensor) -> torch.Tensor:
+    """The candidates not within _MERGE_TOL of ``known`` nor of an earlier candidate."""
+    if cand.shape[0] == 0:
+        return cand
+    _, dist = _match(cand, known)
+    cand = cand[dist > _MERGE_TOL]
+    if cand.shape[0] <= 1:
+        return cand
+    flat = cand.reshape(cand.shape[0], -1)
+    close = torch.cdist(flat, flat) <= _MERGE_TOL
+    earlier = torch.tril(close, diagonal=-1).any(1)
+    return cand[~earlier]
+
+
+def _generate(gens: torch.Tensor, dim: int, max_size: int) -> tuple[torch.Tensor, bool]:
+    """Closure of ``gens`` under products (identity first, then the generators in order).
+
+    Returns ``(elements, complete)``; ``complete`` is False when more than ``max_size``
+    elements were found (the partial closure is returned).
+    """
+    elements = torch.eye(dim, dtype=_DTYPE)[None]
+    frontier = _new_elements(gens, elements)
+    gens = torch.cat([elements, frontier]) if frontier.shape[0] else elements
+    chunk = 2048
+    while frontier.shape[0]:
+        elements = torch.cat([elements, frontier])
+        if elements.shape[0] > max_size:
+            return elements, False
+        products = (frontier[:, None] @ gens[None]).reshape(-1, dim, dim)
+        fresh = []
+        for s in range(0, products.shape[0], chunk):
+            known = torch.cat([elements, *fresh]) if fresh else elements
+            new = _new_elements(products[s : s + chunk], known)
+            if new.shape[0]:
+                fresh.append(new)
+            if elements.shape[0] + sum(f.shape[0] for f in fresh) > max_size:
+                return torch.cat([elements, *fresh]), False
+        frontier = torch.cat(fresh) if fresh else products[:0]
+    return elements, True
+
+
+def _closure_residual(elements: torch.Tensor, gens: torch.Tensor) -> float:
+    """Largest distance from a product ``element @ generator`` to the nearest element."""
+    if gens.shape[0] == 0:
+        return 0.0
+    d = elements.shape[-1]
+    _, dist = _match((elements[:, None] @ gens[None]).reshape(-1, d, d), elements)
+    return float(dist.max())
+
+
+def _closure_message(
+    infos, partial: torch.Tensor, atol: float, max_order: int, max_size: int
+) -> str:
+    head = f"the closure of mats did not terminate: it exceeded max_size={max_size} elements"
+    tail = f"is not 2*pi*k/n for any n <= max_order={max_order} within atol={atol:g}"
+    for i, info in enumerate(infos):
+        if info["angle"] is not None and not info["angle_snapped"]:
+            return f"{head}; mats[{i}] is a {info['kind']} by {info['angle']:.6f} rad, which {tail}"
+    for g in partial:
+        info = describe_matrix(g)
+        irrational = (
+            info["kind"] in ("rotation", "rotoreflection")
+            and not _snap_angle(info["angle"], atol, max_order)[1]
+        )
+        if irrational:
+            where = (
+                "" if info["axis"] is None else f" about axis {[round(x, 6) for x in info['axis']]}"
+            )
+            return (
+                f"{head}; a product of mats is a {info['kind']} by {info['angle']:.6f} rad{where}, "
+                f"which {tail} (the axes or mirrors of mats are not at commensurate angles)"
+            )
+    return (
+        f"{head}; every angle is within atol of some 2*pi*k/n, so the axes or mirrors of mats are "
+        f"slightly inconsistent (noisy matrices in a generic orientation: only axes near "
+        f"coordinate, diagonal or icosahedral directions are snapped); align them, reduce the "
+        f"noise, or raise max_size if the group really is that large"
+    )
+
+
+def _cayley(elements: torch.Tensor) -> torch.Tensor:
+    n, d = elements.shape[0], elements.shape[-1]
+    table = torch.empty(n, n, dtype=torch.long)
+    rows = max(1, 2_000_000 // (n * n))
+    for s in range(0, n, rows):
+        prods = (elements[s : s + rows, None] @ elements[None]).reshape(-1, d, d)
+        idx, dist = _match(prods, elements)
+        if bool((dist > 1e-6).any()):
+            raise RuntimeError("group elements are not closed under products (internal error)")
+        table[s : s + rows] = idx.reshape(-1, n)
+    return table
+
+
+def _closure_indices(table: torch.Tensor, gens: list[int]) -> torch.Tensor:
+    member = torch.zeros(table.shape[0], dtype=torch.bool)
+    member[0] = True
+    frontier = torch.tensor([0])
+    g = torch.tensor(gens)
+    while frontier.numel():
+        nxt = torch.unique(table[frontier][:, g].flatten())
+        nxt = nxt[~member[nxt]]
+        member[nxt] = True
+        frontier = nxt
+    return member
+
+
+def _frame(u: torch.Tensor) -> torch.Tensor:
+    """A unit vector perpendicular to ``u``: the least-aligned coordinate axis, projected (x for z)."""
+    e = torch.zeros(3, dtype=_DTYPE)
+    e[int(torch.argmin(u.abs()))] = 1.0
+    v = e - (e @ u) * u
+    return v / v.norm()
+
+
+def _as_axis(axis, name: str = "axis") -> torch.Tensor:
+    if axis is None:
+        return torch.tensor([0.0, 0.0, 1.0], dtype=_DTYPE)
+    t = _to_tensor(axis, name).reshape(-1)
+    if t.numel() != 3 or not bool(torch.isfinite(t).all()) or float(t.norm()) < 1e-12:
+        raise ValueError(f"{name} must be a non-zero finite 3-vector, got {axis!r}")
+    return t / t.norm()
+
+
+# ----------------------------------------------------------------------------- Group
+
+
+class Group:
+    """An exact finite or continuous subgroup of O(2) or O(3), stored in float64 on the CPU.
+
+    Build one with :meth:`from_matrices`, :meth:`cyclic`, :meth:`dihedral`, :meth:`trivial`,
+    :meth:`so2`, :meth:`o2`, :meth:`continuous` or :meth:`from_dict` / :meth:`load`.
+
+    Example:
+        >>> g = Group.dihedral(4)
+        >>> g, g.order, g.name
+        (Group(name='D4', dim=2, order=8), 8, 'D4')
+        >>> bool((g.cayley_table()[0] == torch.arange(8)).all())
+        True
+    """
+
+    def __init__(self, *args, **kwargs):
+        raise TypeError(
+            "build a Group with Group.from_matrices, Group.cyclic, Group.dihedral, Group.trivial, "
+            "Group.so2, Group.o2, Group.continuous or Group.load"
+        )
+
+    # --------------------------------------------------------------- private constructors
+
+    @classmethod
+    def _finite(cls, elements: torch.Tensor) -> Group:
+        g = object.__new__(cls)
+        g._dim = int(elements.shape[-1])
+        g._elements = _clean(elements.to(_DTYPE))
+        g._axis = None
+        g._types = None
+        g._reps = None
+        g._cache = {}
+        return g
+
+    @classmethod
+    def _continuous(cls, dim: int, axis: torch.Tensor | None, types: frozenset, ref) -> Group:
+        """``ref``: in 2-D the mirror line angle, in 3-D a unit vector perpendicular to ``axis``."""
+        g = object.__new__(cls)
+        g._dim = dim
+        g._elements = None
+        g._axis = axis
+        g._types = frozenset(types)
+        reps = []
+        for t in _TYPE_ORDER:
+            if t not in g._types:
+                continue
+            if t == (1, 1):
+                reps.append(torch.eye(dim, dtype=_DTYPE))
+            elif dim == 2:
+                reps.append(reflection_2d([ref], dtype=_DTYPE)[0])
+            elif t == (1, -1):
+                reps.append(rotation_3d(ref, [math.pi])[0])
+            elif t == (-1, 1):
+                reps.append(reflection_3d(torch.linalg.cross(axis, ref))[0])
+            else:
+                reps.append(reflection_3d(axis)[0])
+        g._reps = _clean(torch.stack(reps))
+        g._cache = {}
+        return g
+
+    # --------------------------------------------------------------- public constructors
+
+    @classmethod
+    def from_matrices(
+        cls,
+        mats,
+        *,
+        dim: int | None = None,
+        atol: float = 1e-3,
+        max_order: int = 24,
+        max_size: int = 1000,
+    ) -> Group:
+        """The finite group generated by approximately orthogonal matrices.
+
+        Each matrix is re-orthonormalised (polar factor), decomposed into (kind, axis, angle),
+        and rebuilt exactly after snapping the angle to the nearest :math:`2\\pi k/n`
+        (smallest ``n <= max_order``) and, in 3-D, the axis to a coordinate, face-diagonal,
+        body-diagonal, icosahedral or in-plane multiple-of-:math:`\\pi/12` axis, each when within
+        ``atol``. The snapped matrices are then closed under products (elements closer than 1e-6
+        are merged). If snapping the axes prevents an exact closure (e.g. only some axes of a
+        group in a generic orientation were near a snapping target), the closure is retried with
+        the axes as given. Noisy matrices in a generic orientation cannot be snapped and make
+        the closure fail.
+
+        Args:
+            mats: ``(K, d, d)`` tensor, array or list of matrices (one ``(d, d)`` matrix is
+                accepted), ``d`` in {2, 3}. May be empty when ``dim`` is given.
+            dim: required when ``mats`` is empty; otherwise checked against ``d``.
+            atol: tolerance of the orthogonality check and of the snapping.
+            max_order: largest rotation order that angles snap to.
+            max_size: the closure fails with ``ValueError`` beyond this many elements.
+
+        Returns:
+            A finite group whose elements are the identity, then the distinct snapped inputs in
+            their order, then the other products.
+        """
+        atol = _check_atol(atol)
+        max_order = _check_count(max_order, "max_order")
+        max_size = _check_count(max_size, "max_size")
+        if dim is not None:
+            dim = _check_dim(dim)
+        m = _as_matrices(mats, "mats", dim)
+        d = m.shape[-1]
+        _check_orthogonal(m, "mats", atol)
+        m = _orthonormalise(m)
+        infos: list[dict] = []
+        partial = torch.eye(d, dtype=_DTYPE)[None]
+        best: tuple[float, torch.Tensor] | None = None
+        for snap_axes in (True, False) if d == 3 else (False,):
+            snapped = [_snap_matrix(x, atol, max_order, snap_axes) for x in m]
+            infos = [info for _, info in snapped]
+            gens = _clean(torch.stack([x for x, _ in snapped])) if snapped else m
+            partial, complete = _generate(gens, d, max_size)
+            if complete:
+                # Snapping only some of the axes of a group in a generic orientation closes
+                # within the merge tolerance but not exactly: then retry with the axes as given.
+                residual = _closure_residual(partial, gens)
+                if best is None or residual < best[0]:
+                    best = (residual, partial)
+                if residual <= _EXACT_TOL:
+                    break
+            if not any(info["axis_snapped"] for info in infos):
+                break
+        if best is not None:
+            return cls._finite(best[1])
+        raise ValueError(_closure_message(infos, partial, atol, max_order, max_size))
+
+    @classmethod
+    def trivial(cls, dim: int) -> Group:
+        """The group ``{I}`` in dimension ``dim``."""
+        dim = _check_dim(dim)
+        return cls._finite(torch.eye(dim, dtype=_DTYPE)[None])
+
+    @classmethod
+    def cyclic(cls, n: int, dim: int = 2, axis=None) -> Group:
+        """``Cn``: the rotations by :math:`2\\pi k/n`, about ``axis`` in 3-D (default z)."""
+        n, dim = _check_count(n, "n"), _check_dim(dim)
+        angles = torch.arange(n, dtype=_DTYPE) * (2 * math.pi / n)
+        if dim == 2:
+            if axis is not None:
+                raise ValueError(f"axis is only used in 3-D, got axis={axis!r} with dim=2")
+            return cls._finite(rotation_2d(angles, dtype=_DTYPE))
+        return cls._finite(rotation_3d(_as_axis(axis), angles))
+
+    @classmethod
+    def dihedral(cls, n: int, dim: int = 2, axis=None) -> Group:
+        """``Dn`` of order ``2n``.
+
+        2-D: the rotations by :math:`2\\pi k/n`, then the reflections across the lines at angles
+        :math:`\\pi k/n` (``D1`` = ``{I, (x, y) -> (x, -y)}``). 3-D: the rotations about ``axis``
+        (default z), then the half-turns about the perpendicular axes at angles :math:`\\pi k/n`
+        from a reference axis (x for the z axis).
+        """
+        n, dim = _check_count(n, "n"), _check_dim(dim)
+        k = torch.arange(n, dtype=_DTYPE)
+        if dim == 2:
+            if axis is not None:
+                raise ValueError(f"axis is only used in 3-D, got axis={axis!r} with dim=2")
+            return cls._finite(
+                torch.cat(
+                    [
+                        rotation_2d(2 * math.pi * k / n, dtype=_DTYPE),
+                        reflection_2d(math.pi * k / n, dtype=_DTYPE),
+                    ]
+                )
+            )
+        u = _as_axis(axis)
+        rots = rotation_3d(u, 2 * math.pi * k / n)
+        flips = rotation_3d(u, math.pi * k / n) @ _frame(u)
+        return cls._finite(
+            torch.cat([rots, rotation_3d(flips, torch.full((n,), math.pi, dtype=_DTYPE))])
+        )
+
+    @classmethod
+    def so2(cls) -> Group:
+        """All planar rotations."""
+        return cls._continuous(2, None, frozenset({(1, 1)}), 0.0)
+
+    @classmethod
+    def o2(cls) -> Group:
+        """All planar rotations and reflections (the reference mirror is the x-axis)."""
+        return cls._continuous(2, None, frozenset({(1, 1), (-1, 1)}), 0.0)
+
+    @classmethod
+    def continuous(cls, axis=None, extra=None, dim: int = 3, *, atol: float = 1e-3) -> Group:
+        """All rotations about ``axis`` times the finite set generated by ``extra``.
+
+        Args:
+            axis: 3-vector (default z); ignored in 2-D.
+            extra: ``(K, d, d)`` orthogonal matrices, each mapping ``axis`` to ``+-axis``.
+                Only their coset matters (whether they fix or reverse the axis and their
+                determinant); the first one that fixes an in-plane direction (a half-turn about a
+                perpendicular axis, a mirror containing the axis, a 2-D reflection) sets the
+                orientation that :meth:`discretize` keeps.
+            dim: 2 or 3.
+            atol: tolerance of the orthogonality and axis checks.
+        """
+        dim, atol = _check_dim(dim), _check_atol(atol)
+        u = _as_axis(axis) if dim == 3 else None
+        ext = _as_matrices([] if extra is None else extra, "extra", dim)
+        _check_orthogonal(ext, "extra", atol)
+        ext = _orthonormalise(ext)
+        types = {(1, 1)}
+        ref = None
+        for i, h in enumerate(ext):
+            det = 1 if float(torch.linalg.det(h)) > 0 else -1
+            if dim == 2:
+                types.add((det, 1))
+                if det < 0 and ref is None:
+                    ref = describe_matrix(h)["angle"]
+                continue
+            hu = h @ u
+            s = 1 if float(hu @ u) > 0 else -1
+            if float((hu - s * u).abs().max()) > atol:
+                raise ValueError(
+                    f"extra[{i}] does not map the axis {[round(x, 6) for x in u.tolist()]} to +-axis: "
+                    f"it maps it to {[round(x, 6) for x in hu.tolist()]}"
+                )
+            types.add((det, s))
+            if ref is None and (det, s) in ((1, -1), (-1, 1)):
+                a = describe_matrix(h if det > 0 else -h)["axis"]
+                a = torch.tensor(a, dtype=_DTYPE)
+                a = a - (a @ u) * u
+                if float(a.norm()) > 1e-9:
+                    a = a / a.norm()
+                    ref = a if det > 0 else torch.linalg.cross(a, u)
+        while True:
+            closed = types | {(a[0] * b[0], a[1] * b[1]) for a in types for b in types}
+            if closed == types:
+                break
+            types = closed
+        if ref is None:
+            ref = 0.0 if dim == 2 else _frame(u)
+        return cls._continuous(dim, u, frozenset(types), ref)
+
+    # --------------------------------------------------------------- basic properties
+
+    @property
+    def dim(self) -> int:
+        """2 or 3."""
+        return self._dim
+
+    @property
+    def is_finite(self) -> bool:
+        return self._elements is not None
+
+    @property
+    def order(self) -> int | float:
+        """``|G|``, or ``math.inf`` for a continuous group."""
+        return int(self._elements.shape[0]) if self.is_finite else math.inf
+
+    @property
+    def axis(self) -> torch.Tensor | None:
+        """The rotation axis of a 3-D continuous group (unit 3-vector), else ``None``."""
+        return None if self._axis is None else self._axis.clone()
+
+    @property
+    def name(self) -> str:
+        """Schoenflies name in 3-D, ``Cn`` / ``Dn`` / ``SO(2)`` / ``O(2)`` in 2-D."""
+        if "name" not in self._cache:
+            if not self.is_finite:
+                self._cache["name"] = continuous_name(self._dim, self._types)
+            elif self._dim == 2:
+                self._cache["name"] = planar_name(self._elements)
+            else:
+                self._cache["name"] = schoenflies_name(self._elements)
+        return self._cache["name"]
+
+    def _require_finite(self, what: str) -> torch.Tensor:
+        if not self.is_finite:
+            raise ContinuousGroupError(
+                f"{self.name} is continuous: {what} needs a finite group; "
+                f"use group.discretize(n) for a finite subgroup"
+            )
+        return self._elements
+
+    @property
+    def elements(self) -> torch.Tensor:
+        """``(|G|, d, d)`` float64, identity first (a copy). Finite groups only."""
+        return self._require_finite("elements").clone()
+
+    @property
+    def coset_representatives(self) -> torch.Tensor:
+        """Continuous: ``(|H|, d, d)`` coset representatives (identity first). Finite: the elements."""
+        return self._reps.clone() if not self.is_finite else self._elements.clone()
+
+    @property
+    def identity_index(self) -> int:
+        return 0
+
+    def __len__(self) -> int:
+        if not self.is_finite:
+            raise TypeError(f"{self.name} is continuous and has no len(); use group.discretize(n)")
+        return self.order
+
+    # --------------------------------------------------------------- structure
+
+    def cayley_table(self) -> torch.Tensor:
+        """``(|G|, |G|)`` long: ``table[i, j]`` is the index of ``elements[i] @ elements[j]``."""
+        elements = self._require_finite("cayley_table()")
+        if "table" not in self._cache:
+            self._cache["table"] = _cayley(elements)
+        return self._cache["table"].clone()
+
+    @property
+    def inverses(self) -> torch.Tensor:
+        """``(|G|,)`` long: index of the inverse of each element."""
+        elements = self._require_finite("inverses")
+        if "inverses" not in self._cache:
+            idx, _ = _match(elements.transpose(1, 2), elements)
+            self._cache["inverses"] = idx
+        return self._cache["inverses"].clone()
+
+    @property
+    def element_orders(self) -> torch.Tensor:
+        """``(|G|,)`` long: the order of each element."""
+        elements = self._require_finite("element_orders")
+        if "orders" not in self._cache:
+            self._cache["orders"] = element_orders(elements)
+        return self._cache["orders"].clone()
+
+    @property
+    def generators(self) -> torch.Tensor:
+        """A small generating set, ``(k, d, d)``.
+
+        Finite groups: greedy over the elements sorted by decreasing order, keeping an element
+        when it enlarges the generated subgroup (the trivial group gives ``(0, d, d)``).
+        Continuous groups: the non-identity coset representatives; together with
+        :attr:`lie_algebra` (the rotations about the axis) they generate the group.
+        """
+        if not self.is_finite:
+            return self._reps[1:].clone()
+        if "generators" not in self._cache:
+            table = self.cayley_table()
+            candidates = torch.argsort(-self.element_orders, stable=True).tolist()
+            member = torch.zeros(self.order, dtype=torch.bool)
+            member[0] = True
+            gens: list[int] = []
+            for c in candidates:
+                if bool(member.all()):
+                    break
+                if not member[c]:
+                    gens.append(c)
+                    member = _closure_indices(table, gens)
+            self._cache["generators"] = self._elements[torch.tensor(gens, dtype=torch.long)]
+        return self._cache["generators"].clone()
+
+    @property
+    def lie_algebra(self) -> torch.Tensor:
+        """``(m, d, d)`` skew generators of the continuous part (``m = 0`` for finite groups)."""
+        d = self._dim
+        if self.is_finite:
+            return torch.zeros(0, d, d, dtype=_DTYPE)
+        if d == 2:
+            return torch.tensor([[[0.0, -1.0], [1.0, 0.0]]], dtype=_DTYPE)
+        u = self._axis
+        k = torch.zeros(3, 3, dtype=_DTYPE)
+        k[0, 1], k[0, 2], k[1, 2] = -u[2], u[1], -u[0]
+        return (k - k.T)[None]
+
+    def _as_query(self, matrix, name: str = "matrix") -> torch.Tensor:
+        m = _to_tensor(matrix, name)
+        if m.shape != (self._dim, self._dim):
+            raise ValueError(
+                f"{name} must have shape ({self._dim}, {self._dim}), got {tuple(m.shape)}"
+            )
+        if not bool(torch.isfinite(m).all()):
+            raise ValueError(f"{name} has non-finite entries")
+        return m
+
+    def contains(self, matrix, atol: float = 1e-4) -> bool:
+        """Whether ``matrix`` is an element, up to ``atol`` (max absolute entry difference)."""
+        atol = _check_atol(atol)
+        m = self._as_query(matrix)
+        if self.is_finite:
+            _, dist = _match(m[None], self._elements)
+            return bool(dist[0] <= atol)
+        eye = torch.eye(self._dim, dtype=_DTYPE)
+        if float((m.T @ m - eye).abs().max()) > atol:
+            return False
+        for h in self._reps:
+            r = m @ h.T
+            if float(torch.linalg.det(r)) <= 0:
+                continue
+            if self._dim == 2 or float((r @ self._axis - self._axis).abs().max()) <= atol:
+                return True
+        return False
+
+    def index_of(self, matrix, atol: float = 1e-4) -> int:
+        """Index of ``matrix`` in :attr:`elements`; ``ValueError`` if it is not an element."""
+        atol = _check_atol(atol)
+        elements = self._require_finite("index_of()")
+        m = self._as_query(matrix)
+        idx, dist = _match(m[None], elements)
+        if float(dist[0]) > atol:
+            raise ValueError(
+                f"matrix is not an element of {self.name}: nearest element {int(idx[0])} differs by "
+                f"{float(dist[0]):.3g} > atol={atol:g}"
+            )
+        return int(idx[0])
+
+    def describe(self) -> list[dict]:
+        """One dict per element: ``describe_matrix`` (kind, axis, angle) plus its ``order``."""
+        elements = self._require_finite("describe()")
+        orders = self.element_orders.tolist()
+        return [dict(describe_matrix(g), order=o) for g, o in zip(elements, orders)]
+
+    def discretize(self, n: int) -> Group:
+        """Finite subgroup :math:`\\{R(2\\pi k/n)\\, h\\}`: SO(2) -> Cn, O(2) -> Dn, Cinfv -> Cnv,
+        Cinfh -> Cnh, Dinf -> Dn, Dinfh -> Dnh. A finite group returns itself."""
+        n = _check_count(n, "n")
+        if self.is_finite:
+            return self
+        angles = torch.arange(n, dtype=_DTYPE) * (2 * math.pi / n)
+        rots = (
+            rotation_2d(angles, dtype=_DTYPE) if self._dim == 2 else rotation_3d(self._axis, angles)
+        )
+        return Group._finite(torch.cat([rots @ h for h in self._reps]))
+
+    def is_subgroup_of(self, other: Group) -> bool:
+        """Whether every element of ``self`` lies in ``other``."""
+        if not isinstance(other, Group):
+            raise TypeError(f"other must be a Group, got {type(other).__name__}")
+        if self._dim != other._dim:
+            return False
+        if not self.is_finite:
+            if other.is_finite:
+                return False
+            return self._types <= other._types and self._same_axis(other)
+        if other.is_finite:
+            if self.order > other.order or other.order % self.order:
+                return False
+            _, dist = _match(self._elements, other._elements)
+            return bool((dist <= 1e-6).all())
+        return all(other.contains(g, atol=1e-6) for g in self._elements)
+
+    def _same_axis(self, other: Group) -> bool:
+        if self._dim == 2:
+            return True
+        return abs(float(self._axis @ other._axis)) > 1 - 1e-9
+
+    # --------------------------------------------------------------- comparison, repr
+
+    def __eq__(self, other) -> bool:
+        if not isinstance(other, Group):
+            return NotImplemented
+        if self._dim != other._dim or self.is_finite != other.is_finite:
+            return False
+        if not self.is_finite:
+            return self._types == other._types and self._same_axis(other)
+        if self.order != other.order:
+            return False
+        _, dist = _match(self._elements, other._elements)
+        return bool((dist <= 1e-6).all())
+
+    def __hash__(self) -> int:
+        return hash((self._dim, self.is_finite, self.name, self.order))
+
+    def __repr__(self) -> str:
+        order = self.order if self.is_finite else "inf"
+        return f"Group(name={self.name!r}, dim={self._dim}, order={order})"
+
+    # --------------------------------------------------------------- serialisation
+
+    def to_dict(self) -> dict:
+        """JSON-friendly description (lists of floats)."""
+        out = {
+            "format": _FORMAT,
+            "version": _VERSION,
+            "dim": self._dim,
+            "finite": self.is_finite,
+            "name": self.name,
+        }
+        if self.is_finite:
+            out["elements"] = self._elements.tolist()
+        else:
+            out["axis"] = None if self._axis is None else self._axis.tolist()
+            out["representatives"] = self._reps.tolist()
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Group:
+        """Inverse of :meth:`to_dict`; ``ValueError`` on missing keys, wrong types, or elements
+        that are not orthogonal or not a group."""
+        if not isinstance(data, dict):
+            raise ValueError(f"group data must be a dict, got {type(data).__name__}")  # noqa: TRY004
+        if data.get("format") != _FORMAT:
+            raise ValueError(f"group data must have format={_FORMAT!r}, got {data.get('format')!r}")
+        if data.get("version") != _VERSION:
+            raise ValueError(
+                f"unsupported group data version {data.get('version')!r} (expected {_VERSION})"
+            )
+        dim = _check_dim(data.get("dim"), "dim")
+        finite = data.get("finite")
+        if not isinstance(finite, bool):
+            raise ValueError(f"'finite' must be true or false, got {finite!r}")  # noqa: TRY004
+        if finite:
+            if "elements" not in data:
+                raise ValueError("group data has finite=true but no 'elements'")
+            try:
+                elements = _as_matrices(data["elements"], "elements", dim)
+            except TypeError as exc:
+                raise ValueError(str(exc)) from None
+            if elements.shape[0] == 0:
+                raise ValueError("elements is empty: a group has at least the identity")
+            _check_orthogonal(elements, "elements", 1e-6)
+            if float((elements[0] - torch.eye(dim, dtype=_DTYPE)).abs().max()) > 1e-6:
+                raise ValueError("elements[0] must be the identity")
+            closed, complete = _generate(elements, dim, elements.shape[0])
+            if not complete or closed.shape[0] != elements.shape[0]:
+                raise ValueError(
+                    f"elements do not form a group: {elements.shape[0]} matrices, duplicates or "
+                    f"products outside the set"
+                )
+            return cls._finite(elements)
+        if "representatives" not in data:
+            raise ValueError("group data has finite=false but no 'representatives'")
+        axis = data.get("axis")
+        if dim == 3 and axis is None:
+            raise ValueError("group data of a 3-D continuous group has no 'axis'")
+        reps = _as_matrices(data["representatives"], "representatives", dim)
+        return cls.continuous(axis, extra=reps, dim=dim, atol=1e-6)
+
+    def save(self, path) -> None:
+        """Write :meth:`to_dict` as JSON, atomically (temporary file + ``os.replace``)."""
+        path = Path(path)
+        text = json.dumps(self.to_dict())
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                f.write(text)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+
+    @classmethod
+    def load(cls, path) -> Group:
+        """Read a group written by :meth:`save`; ``ValueError`` naming ``path`` if it is corrupt."""
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise ValueError(
+                f"{path} is not a valid group file (corrupt or truncated JSON: {exc})"
+            ) from None
+        try:
+            return cls.from_dict(data)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"{path} is not a valid group file: {exc}") from None

@@ -101,20 +101,33 @@ def _representatives(families: list[tuple[Family, FamilyResult]]):
     for fam, res in families:
         if fam is None:  # fixed candidates: each accepted one is its own representative
             for i in res.accepted.nonzero().flatten().tolist():
-                reps.append((res.matrices[i], float(res.confidence[i])))
+                reps.append((res.matrices[i], float(res.confidence[i]), 0.0))
             continue
-        centres, _, full = band_centres(res.accepted, res.params)
+        centres, widths, full = band_centres(res.accepted, res.params)
         if full:
             if fam.kind == "rotation":
                 conts.append(fam.axis if fam.axis is not None else True)
-            centres = [0.0, math.pi / 2]
-        for c in centres:
+            centres, widths = [0.0, math.pi / 2], [0.0, 0.0]
+        for c, w in zip(centres, widths):
             if fam.kind == "rotation" and min(c, 2 * math.pi - c) < 1e-9 + _band_half(res, c):
                 continue  # the identity's band
             m = fam.matrices(torch.tensor([c], dtype=torch.float64, device=fam.pre.device))[0].cpu()
             k = int(torch.argmin(torch.abs(torch.remainder(res.params - c + math.pi, 2 * math.pi) - math.pi)))
-            reps.append((m, float(res.confidence[k])))
+            reps.append((m, float(res.confidence[k]), w / 2))
     return reps, conts
+
+
+def _dedupe(mats: torch.Tensor, confs: torch.Tensor, tol: float):
+    """Keep one matrix per cluster (max-abs distance < tol), the most confident first."""
+    if mats.shape[0] == 0:
+        return mats, confs
+    order = torch.argsort(confs, descending=True)
+    mats, confs = mats[order], confs[order]
+    keep: list[int] = []
+    for i in range(mats.shape[0]):
+        if not keep or float((mats[keep] - mats[i]).abs().amax(dim=(1, 2)).min()) >= tol:
+            keep.append(i)
+    return mats[keep], confs[keep]
 
 
 def _band_half(res: FamilyResult, centre: float) -> float:
@@ -194,8 +207,8 @@ def _paper(pts, epsilon, threshold, num_tests, inc, gen, seed) -> SymmetryReport
         return (scaled_nn_distance(moved, pts.to(dtype), eps) <= 1).double().mean(dim=1).cpu()
 
     reps, conts = _representatives(results)
-    mats = torch.stack([m for m, _ in reps]) if reps else torch.zeros(0, d, d, dtype=torch.float64)
-    confs = torch.tensor([c for _, c in reps], dtype=torch.float64)
+    mats = torch.stack([m for m, _, _ in reps]) if reps else torch.zeros(0, d, d, dtype=torch.float64)
+    confs = torch.tensor([c for _, c, _ in reps], dtype=torch.float64)
     group = assemble_group(d, mats, confs, conts[0] if conts else None, test, thr, atol=max(inc, 1e-3),
                            strict=True)
     timings["group"] = time.perf_counter() - t0
@@ -267,23 +280,21 @@ def _calibrated(pts, epsilon, threshold, num_tests, inc, gen, seed) -> SymmetryR
 
     t0 = time.perf_counter()
     reps, conts = _representatives(results)
-    if reps:
-        mats = torch.stack([m for m, _ in reps]).to(pts.device)
-        f0 = cal.folds[0]
-        sub = f0.tests[: min(512, f0.tests.shape[0])]
-        mats = refine(mats, f0.reference.double(), sub.double(), f0.radius.double(), lr=step)
-    else:
-        mats = torch.zeros(0, d, d, dtype=torch.float64)
-    timings["refine"] = time.perf_counter() - t0
+    mats = torch.stack([m for m, _, _ in reps]) if reps else torch.zeros(0, d, d, dtype=torch.float64)
+    confs = torch.tensor([c for _, c, _ in reps], dtype=torch.float64)
+    slack = torch.tensor([w for _, _, w in reps], dtype=torch.float64)
+    f0 = cal.folds[0]
+    sub = f0.tests[: min(512, f0.tests.shape[0])].double()
 
-    t0 = time.perf_counter()
+    def refine_one(m):
+        return refine(m.to(pts.device), f0.reference.double(), sub, f0.radius.double(), lr=step)
+
     test = lambda m: cal.confidence(m.to(pts.device)).double().cpu()  # noqa: E731
-    confs = test(mats) if mats.shape[0] else torch.zeros(0, dtype=torch.float64)
     atol = min(0.05, max(1e-3, 2 * cal.median_radius / max(r_rms, 1e-12)))
     cont = None
     if conts:
         cont = conts[0] if d == 2 else _refine_axis(conts[0], cal, step)
-    group = assemble_group(d, mats.cpu(), confs, cont, test, cal.threshold, atol=atol)
+    group = assemble_group(d, mats, confs, cont, test, cal.threshold, atol=atol, slack=slack, refine=refine_one)
     timings["group"] = time.perf_counter() - t0
     params = {"method": "calibrated", "scale": cal.scale, "knn": KNN, "median_radius": cal.median_radius,
               "baseline": cal.baseline, "threshold": cal.threshold, "num_tests": cal.num_tests,
@@ -314,12 +325,12 @@ def _screen_axes(cal: Calibration, step: float, count: int, n_axes: int = 96, ke
                [0, 1, 1], [0, 1, -1])]
     axes = _dedupe_axes(extra + grid)
     f0 = cal.folds[0]
-    sub = [(f0.tests[:256], f0.reference, f0.radius)]
+    sub = [(f0.tests[:128], f0.reference, f0.radius)]
     thr = decision_threshold(cal.baseline, sub[0][0].shape[0])
     scores = []
     for axis in axes:
         best = 0.0
-        for fam in spatial_families(axis, kinds=("rotation", "rotoreflection")):
+        for fam in spatial_families(axis, kinds=("rotation",)):
             res = _sweep_family(fam, sub, step, count)
             acc = res.confidence >= thr
             if fam.kind == "rotation":  # ignore the identity's band

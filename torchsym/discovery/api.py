@@ -287,7 +287,7 @@ def _calibrated(pts, epsilon, threshold, num_tests, inc, gen, seed) -> SymmetryR
     sub = f0.tests[: min(512, f0.tests.shape[0])].double()
 
     def refine_one(m):
-        return refine(m.to(pts.device), f0.reference.double(), sub, f0.radius.double(), lr=step)
+        return refine(m.to(pts.device), f0.reference.double(), sub, f0.radius.double())
 
     test = lambda m: cal.confidence(m.to(pts.device)).double().cpu()  # noqa: E731
     atol = min(0.05, max(1e-3, 2 * cal.median_radius / max(r_rms, 1e-12)))
@@ -308,7 +308,7 @@ def _refine_axis(axis: torch.Tensor, cal: Calibration, step: float) -> torch.Ten
     """Sharpen a continuous rotation axis: refine a quarter turn about it, keep its axis."""
     f0 = cal.folds[0]
     quarter = rotation_3d(axis.double(), torch.tensor([math.pi / 2], dtype=torch.float64, device=axis.device))
-    better = refine(quarter, f0.reference.double(), f0.tests[:512].double(), f0.radius.double(), lr=step)
+    better = refine(quarter, f0.reference.double(), f0.tests[:512].double(), f0.radius.double())
     new = torch.tensor(describe_matrix(better[0])["axis"], dtype=torch.float64)
     old = axis.double().cpu()
     return new if float((new @ old).abs()) > math.cos(4 * step) else old

@@ -55,13 +55,63 @@ def _frame(mats: torch.Tensor, atol: float) -> torch.Tensor:
     return torch.stack([u, v, torch.linalg.cross(u, v)], dim=1)
 
 
+_MERGE = 0.2  # max-abs entry distance under which approximate 3-D elements are one element
+
+
+def _loose_closure(gens: torch.Tensor, tol: float, max_size: int = 240) -> torch.Tensor:
+    """Closure under products, merging elements closer than ``tol`` (approximate elements)."""
+    d = gens.shape[-1]
+    elements = torch.eye(d, dtype=torch.float64)[None]
+    frontier = gens
+    while frontier.shape[0] and elements.shape[0] <= max_size:
+        dist = (frontier[:, None] - elements[None]).abs().amax(dim=(2, 3)).min(dim=1).values
+        frontier = frontier[dist > tol]
+        keep: list[int] = []
+        for i in range(frontier.shape[0]):  # merge near-duplicates within the frontier
+            if all(float((frontier[i] - frontier[j]).abs().max()) > tol for j in keep):
+                keep.append(i)
+        frontier = frontier[keep]
+        elements = torch.cat([elements, frontier])
+        frontier = (frontier[:, None] @ gens[None]).reshape(-1, d, d)
+    return elements
+
+
+def _polar(m: torch.Tensor) -> torch.Tensor:
+    u, _, vh = torch.linalg.svd(m)
+    return u @ vh
+
+
 def _close(mats: torch.Tensor, atol: float) -> Group:
-    """``Group.from_matrices`` in a frame adapted to the matrices, so that tilted groups snap."""
+    """An exact finite group from approximate generators, in any orientation.
+
+    2-D: :meth:`Group.from_matrices` snaps angles directly. 3-D: the approximate closure
+    (elements merged within ``_MERGE``) gives the multiplication table; the matrices are then made
+    an exact representation of that table by averaging,
+    :math:`A_g \leftarrow \mathrm{polar}\big(\tfrac{1}{|G|}\sum_h A_h^{-1} A_{hg}\big)`, which
+    removes the defect of an approximate homomorphism quadratically, and snapped at the end.
+    Raises ``ValueError`` when the closure does not terminate or the table is not a group's.
+    """
     if mats.shape[-1] == 2:
         return Group.from_matrices(mats, atol=atol)
-    q = _frame(mats, atol)
-    inner = Group.from_matrices(q.T @ mats @ q, atol=atol)
-    return Group.from_matrices(q @ inner.elements @ q.T, atol=1e-9)
+    els = _loose_closure(mats, _MERGE)
+    n = els.shape[0]
+    if n > 240:
+        raise ValueError("the closure of the candidates does not terminate")
+    for _ in range(6):
+        prod = (els[:, None] @ els[None]).reshape(-1, 3, 3)
+        dist = (prod[:, None] - els[None]).abs().amax(dim=(2, 3))
+        best = dist.min(dim=1)
+        table = best.indices.reshape(n, n)
+        if float(best.values.max()) > _MERGE:
+            raise ValueError("the candidates do not close into a group")
+        if float(best.values.max()) < 1e-10:
+            break
+        latin = torch.arange(n)
+        if not all(bool((table[i].sort().values == latin).all()) for i in range(n)):
+            raise ValueError("the candidates' products do not form a group table")
+        # A_g <- polar(mean_h A_h^T A_{h g})
+        els = _polar(torch.einsum("hji,hgjk->gik", els, els[table]) / n)
+    return Group.from_matrices(els, atol=max(atol, 1e-6))
 
 
 def _verify(group: Group, test: Callable[[torch.Tensor], torch.Tensor], threshold: float, known: Group | None,
@@ -70,10 +120,13 @@ def _verify(group: Group, test: Callable[[torch.Tensor], torch.Tensor], threshol
     if known is not None:
         keep = [i for i in range(els.shape[0]) if not known.contains(els[i], atol=1e-6)]
         els = els[keep]
-    if els.shape[0] == 0:
-        return True
-    conf = test(els)
-    return bool((conf > threshold).all()) if strict else bool((conf >= threshold).all())
+    # in small batches, stopping at the first failure: a wrong trial often closes to a large group
+    for start in range(0, els.shape[0], 8):
+        conf = test(els[start : start + 8])
+        ok = (conf > threshold) if strict else (conf >= threshold)
+        if not bool(ok.all()):
+            return False
+    return True
 
 
 def assemble_group(dim: int, elements: torch.Tensor, confidences: torch.Tensor,

@@ -9,17 +9,6 @@ from .membership import scaled_nn_distance
 __all__ = ["soft_confidence", "refine"]
 
 
-def _skew(omega: torch.Tensor, dim: int) -> torch.Tensor:
-    if dim == 2:
-        z = torch.zeros_like(omega[:, 0])
-        return torch.stack([torch.stack([z, -omega[:, 0]], -1), torch.stack([omega[:, 0], z], -1)], -2)
-    z = torch.zeros_like(omega[:, 0])
-    wx, wy, wz = omega.unbind(-1)
-    return torch.stack(
-        [torch.stack([z, -wz, wy], -1), torch.stack([wz, z, -wx], -1), torch.stack([-wy, wx, z], -1)], -2
-    )
-
-
 def soft_confidence(points, matrices, scale, *, tests=None) -> torch.Tensor:
     """Differentiable confidence of transformations.
 
@@ -61,30 +50,51 @@ def soft_confidence(points, matrices, scale, *, tests=None) -> torch.Tensor:
     return conf[0] if single else conf
 
 
-def refine(matrices: torch.Tensor, buffer: torch.Tensor, tests: torch.Tensor, scale, *, steps: int = 25,
-           lr: float = 0.01) -> torch.Tensor:
-    """Move each matrix to a local maximum of :func:`soft_confidence` (``M = M_0 exp(\\hat\\omega)``).
+def refine(matrices: torch.Tensor, buffer: torch.Tensor, tests: torch.Tensor, scale, *,
+           steps: int = 12) -> torch.Tensor:
+    """Move each matrix to a local maximum of :func:`soft_confidence`.
 
-    The parameterisation keeps every iterate orthogonal with the determinant of ``M_0``.
+    The iteration is the majorise-maximise (EM) scheme of the kernel objective, ICP-like: with
+    each test's nearest buffer point ``b(a)`` and its kernel weight ``w_a`` held fixed, the
+    orthogonal ``M`` (with the determinant of the starting matrix) maximising
+    :math:`\sum_a w_a \, b(a)^\top M a` is the weighted Procrustes solution, one SVD of
+    :math:`\sum_a w_a \, b(a) a^\top`. Every step stays exactly orthogonal; the iterate with the
+    best soft confidence is returned. All matrices are refined in one batched pass.
+
+    Args:
+        matrices: ``(K, d, d)`` starting matrices.
+        buffer: ``(N, d)`` reference points.
+        tests: ``(T, d)`` test points.
+        scale: positive float or ``(N,)`` per-buffer-point kernel scale.
+        steps: iterations.
     """
     if matrices.shape[0] == 0:
         return matrices
-    dim = matrices.shape[-1]
-    m0 = matrices.detach().to(buffer.dtype)
-    omega = torch.zeros(m0.shape[0], 1 if dim == 2 else 3, dtype=buffer.dtype, device=buffer.device,
-                        requires_grad=True)
-    best = soft_confidence(buffer, m0, scale, tests=tests).detach()
-    best_m = m0.clone()
-    step = lr
+    m = matrices.detach().to(buffer.dtype)
+    det0 = torch.linalg.det(m).sign()
+    per_point = isinstance(scale, torch.Tensor) and scale.dim() == 1
+    tests = tests.to(buffer.dtype)
+    best = soft_confidence(buffer, m, scale, tests=tests)
+    best_m = m.clone()
     for _ in range(steps):
-        m = m0 @ torch.linalg.matrix_exp(_skew(omega, dim))
-        conf = soft_confidence(buffer, m, scale, tests=tests)
-        (grad,) = torch.autograd.grad(conf.sum(), omega)
+        moved = torch.einsum("kij,tj->kti", m, tests)
+        flat = moved.reshape(-1, moved.shape[-1])
         with torch.no_grad():
-            better = conf > best
-            best = torch.where(better, conf, best)
-            best_m[better] = m[better].detach()
-            # normalised ascent with a decaying step: robust to the kernel's scale
-            omega += step * grad / grad.norm(dim=1, keepdim=True).clamp_min(1e-12)
-        step *= 0.85
+            dist = torch.cdist(flat, buffer)
+            if per_point:
+                dist = dist / scale
+            q, idx = dist.min(dim=1)
+            if not per_point:
+                q = q / scale
+        w = torch.exp(-0.5 * q * q).reshape(m.shape[0], -1)
+        b = buffer[idx].reshape(moved.shape)
+        cross = torch.einsum("kt,kti,tj->kij", w, b, tests)
+        u, _, vh = torch.linalg.svd(cross)
+        fix = det0 * torch.linalg.det(u) * torch.linalg.det(vh)
+        u = torch.cat([u[..., :-1], u[..., -1:] * fix[:, None, None]], dim=-1)
+        m = u @ vh
+        conf = soft_confidence(buffer, m, scale, tests=tests)
+        better = conf > best
+        best = torch.where(better, conf, best)
+        best_m[better] = m[better]
     return best_m

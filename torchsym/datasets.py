@@ -13,10 +13,12 @@ name               group  what it is
 ``pinwheel``       C4     four blades, turned, without mirror symmetry (chiral)
 ``band``           D1     the inverted pendulum's ``(x, cos theta)`` band, ``x in [-1, 1]``,
                           ``|theta| <= 0.2``: only ``x -> -x``
+``ell``            C1     an L with unequal arms, off-centre (no symmetry at all)
 ``box``            D2h    uniformly filled box with sides 2, 1.4, 0.8
 ``cube``           Oh     uniformly filled cube ``[-1, 1]^3``
 ``cylinder``       Dinfh  solid cylinder, radius 1, height 1 about z, centred
 ``dome``           Cinfv  upper half-ball (a table blocks z -> -z)
+``propeller``      C4     the pinwheel extruded to ``0 <= z <= 0.5``: chiral in 3-D
 =================  =====  ====================================================================
 """
 
@@ -85,7 +87,24 @@ def _dome(n, g):
     return p[:n]
 
 
+def _ell(n, g):
+    # arms [0, 2] x [0, 0.5] and [0, 0.5] x [0.5, 1.2] (areas 1 and 0.35), moved off the origin
+    u = torch.rand(n, 2, generator=g, dtype=torch.float64)
+    long_arm = torch.rand(n, generator=g, dtype=torch.float64) < 1 / 1.35
+    pts = torch.where(long_arm[:, None], u * torch.tensor([2.0, 0.5], dtype=torch.float64),
+                      u * torch.tensor([0.5, 0.7], dtype=torch.float64) + torch.tensor([0.0, 0.5], dtype=torch.float64))
+    return pts - torch.tensor([0.7, 0.3], dtype=torch.float64)
+
+
+def _propeller(n, g):
+    xy = _pinwheel(n, g)
+    z = 0.5 * torch.rand(n, 1, generator=g, dtype=torch.float64)
+    return torch.cat([xy, z], 1)
+
+
 DEMOS = {
+    "ell": (2, _ell),
+    "propeller": (3, _propeller),
     "reacher": (2, _reacher),
     "square": (2, lambda n, g: _uniform(g, n, [-1, -1], [1, 1])),
     "rectangle": (2, lambda n, g: _uniform(g, n, [-2, -1], [2, 1])),

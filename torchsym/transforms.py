@@ -34,6 +34,8 @@ __all__ = [
 def _angles(angles, like: torch.Tensor | None = None, dtype=None, device=None) -> torch.Tensor:
     if like is not None:
         dtype, device = like.dtype, like.device
+    if dtype is None and isinstance(angles, torch.Tensor) and angles.is_floating_point():
+        dtype = angles.dtype
     t = torch.as_tensor(angles, dtype=dtype or torch.get_default_dtype(), device=device)
     return t.reshape(-1)
 

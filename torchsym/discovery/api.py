@@ -95,7 +95,7 @@ def _fixed_family(name, kind, mats, conf, describe):
                         torch.zeros(mats.shape[0], dtype=torch.bool), describe)
 
 
-def _representatives(families: list[tuple[Family, FamilyResult]]):
+def _representatives(families: list[tuple[Family, FamilyResult]], max_gap: int = 0):
     """Band centres of every family -> candidate matrices, and the continuous rotation axis."""
     reps, conts = [], []
     for fam, res in families:
@@ -103,10 +103,10 @@ def _representatives(families: list[tuple[Family, FamilyResult]]):
             for i in res.accepted.nonzero().flatten().tolist():
                 reps.append((res.matrices[i], float(res.confidence[i]), 0.0))
             continue
-        centres, widths, full = band_centres(res.accepted, res.params)
+        centres, widths, full = band_centres(res.accepted, res.params, max_gap)
         if full:
             if fam.kind == "rotation":
-                conts.append(fam.axis if fam.axis is not None else True)
+                conts.append((float(res.confidence.mean()), fam.axis if fam.axis is not None else True))
             centres, widths = [0.0, math.pi / 2], [0.0, 0.0]
         for c, w in zip(centres, widths):
             if fam.kind == "rotation" and min(c, 2 * math.pi - c) < 1e-9 + _band_half(res, c):
@@ -114,6 +114,9 @@ def _representatives(families: list[tuple[Family, FamilyResult]]):
             m = fam.matrices(torch.tensor([c], dtype=torch.float64, device=fam.pre.device))[0].cpu()
             k = int(torch.argmin(torch.abs(torch.remainder(res.params - c + math.pi, 2 * math.pi) - math.pi)))
             reps.append((m, float(res.confidence[k]), w / 2))
+    # several fully accepted axes would mean SO(3), which Group cannot hold yet: keep the most
+    # confident axis (the report's params say how many there were)
+    conts.sort(key=lambda t: -t[0])
     return reps, conts
 
 
@@ -148,7 +151,7 @@ def _describe_elements(group: Group, test, threshold) -> list[dict]:
     out = []
     if not group.is_finite:
         out.append({"kind": "rotation", "axis": None if group.axis is None else group.axis.tolist(),
-                    "angle": 0.0, "confidence": float("nan"), "matrix": torch.eye(group.dim).tolist(),
+                    "angle": 0.0, "confidence": None, "matrix": torch.eye(group.dim).tolist(),
                     "continuous": True})
         els = group.discretize(1).elements
     else:
@@ -184,8 +187,6 @@ def _paper(pts, epsilon, threshold, num_tests, inc, gen, seed) -> SymmetryReport
         results.append((fam, _sweep_family(fam, [(draw(), pts, eps)], inc, count)))
     # reflections over each coordinate axis (2-D) / plane (3-D): negate one coordinate
     flips = torch.stack([torch.diag(torch.where(torch.arange(d) == i, -1.0, 1.0)) for i in range(d)]).double()
-    if d == 2:
-        flips = flips.flip(0)  # (x, y) -> (-x, y) first: "reflection over the y-axis"
     tests = torch.stack([draw() for _ in range(d)])  # fresh draws per candidate, (d, T, d)
     moved = torch.einsum("kij,ktj->kti", flips.to(dtype).to(pts.device), tests.to(dtype))
     conf = (scaled_nn_distance(moved, pts.to(dtype), eps) <= 1).double().mean(dim=1)
@@ -209,7 +210,7 @@ def _paper(pts, epsilon, threshold, num_tests, inc, gen, seed) -> SymmetryReport
     reps, conts = _representatives(results)
     mats = torch.stack([m for m, _, _ in reps]) if reps else torch.zeros(0, d, d, dtype=torch.float64)
     confs = torch.tensor([c for _, c, _ in reps], dtype=torch.float64)
-    group = assemble_group(d, mats, confs, conts[0] if conts else None, test, thr, atol=max(inc, 1e-3),
+    group = assemble_group(d, mats, confs, conts[0][1] if conts else None, test, thr, atol=max(inc, 1e-3),
                            strict=True)
     timings["group"] = time.perf_counter() - t0
     params = {"method": "paper", "epsilon": eps, "threshold": thr, "num_tests": t, "angle_increment": inc,
@@ -279,7 +280,7 @@ def _calibrated(pts, epsilon, threshold, num_tests, inc, gen, seed) -> SymmetryR
     timings["sweep"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    reps, conts = _representatives(results)
+    reps, conts = _representatives(results, max_gap=2)
     mats = torch.stack([m for m, _, _ in reps]) if reps else torch.zeros(0, d, d, dtype=torch.float64)
     confs = torch.tensor([c for _, c, _ in reps], dtype=torch.float64)
     slack = torch.tensor([w for _, _, w in reps], dtype=torch.float64)
@@ -293,7 +294,7 @@ def _calibrated(pts, epsilon, threshold, num_tests, inc, gen, seed) -> SymmetryR
     atol = min(0.05, max(1e-3, 2 * cal.median_radius / max(r_rms, 1e-12)))
     cont = None
     if conts:
-        cont = conts[0] if d == 2 else _refine_axis(conts[0], cal, step)
+        cont = conts[0][1] if d == 2 else _refine_axis(conts[0][1], cal, step)
     group = assemble_group(d, mats, confs, cont, test, cal.threshold, atol=atol, slack=slack, refine=refine_one)
     timings["group"] = time.perf_counter() - t0
     params = {"method": "calibrated", "scale": cal.scale, "knn": KNN, "median_radius": cal.median_radius,

@@ -2,57 +2,18 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import Callable
 
 import torch
 
 from ..groups import Group
-from ..transforms import describe_matrix, perpendicular
+from ..transforms import describe_matrix, rotation_2d, rotation_3d
 
 __all__ = ["assemble_group"]
 
 _CHECK_ORDER = 24  # a continuous group is verified on this many rotations per coset
-
-
-def _directions(mats: torch.Tensor) -> list[tuple[torch.Tensor, int]]:
-    """Axes (rotations, rotoreflections) and mirror normals of 3-D matrices, with their orders."""
-    out = []
-    for m in mats:
-        info = describe_matrix(m)
-        if info["axis"] is None:
-            continue
-        ang = info["angle"]
-        order = 2 if info["kind"] == "reflection" else max(2, round(2 * math.pi / max(min(ang, 2 * math.pi - ang), 1e-9)))
-        out.append((torch.tensor(info["axis"], dtype=torch.float64), order))
-    return out
-
-
-def _frame(mats: torch.Tensor, atol: float) -> torch.Tensor:
-    """An orthonormal frame (columns) in which a group's axes are simple directions.
-
-    The first column is the highest-order axis that has a perpendicular partner among the
-    other axes and mirror normals (the partner is the second column); without such a pair, the
-    highest-order axis alone. In this frame cyclic, dihedral, cubic and icosahedral groups have
-    their axes on the coordinate axes, where :meth:`Group.from_matrices` snaps them exactly.
-    """
-    dirs = _directions(mats)
-    if not dirs:
-        return torch.eye(3, dtype=torch.float64)
-    best, best_score = None, -1
-    for i, (u, n) in enumerate(dirs):
-        for v, k in dirs[i + 1 :]:
-            if abs(float(u @ v)) < atol and n + k > best_score:
-                best, best_score = (u, v) if n >= k else (v, u), n + k
-    if best is None:
-        u = max(dirs, key=lambda t: t[1])[0]
-        v = perpendicular(u)
-    else:
-        u, v = best
-        v = v - (v @ u) * u
-        v = v / v.norm()
-    u = u / u.norm()
-    return torch.stack([u, v, torch.linalg.cross(u, v)], dim=1)
 
 
 _MERGE = 0.2  # max-abs entry distance under which approximate 3-D elements are one element
@@ -82,23 +43,22 @@ def _polar(m: torch.Tensor) -> torch.Tensor:
 
 
 def _close(mats: torch.Tensor, atol: float) -> Group:
-    """An exact finite group from approximate generators, in any orientation.
+    r"""An exact finite group from approximate generators, in any orientation.
 
-    2-D: :meth:`Group.from_matrices` snaps angles directly. 3-D: the approximate closure
-    (elements merged within ``_MERGE``) gives the multiplication table; the matrices are then made
+    The approximate closure (elements merged within ``_MERGE``) gives the multiplication table;
+    the matrices are then made
     an exact representation of that table by averaging,
     :math:`A_g \leftarrow \mathrm{polar}\big(\tfrac{1}{|G|}\sum_h A_h^{-1} A_{hg}\big)`, which
     removes the defect of an approximate homomorphism quadratically, and snapped at the end.
     Raises ``ValueError`` when the closure does not terminate or the table is not a group's.
     """
-    if mats.shape[-1] == 2:
-        return Group.from_matrices(mats, atol=atol)
+    d = mats.shape[-1]
     els = _loose_closure(mats, _MERGE)
     n = els.shape[0]
     if n > 240:
         raise ValueError("the closure of the candidates does not terminate")
     for _ in range(6):
-        prod = (els[:, None] @ els[None]).reshape(-1, 3, 3)
+        prod = (els[:, None] @ els[None]).reshape(-1, d, d)
         dist = (prod[:, None] - els[None]).abs().amax(dim=(2, 3))
         best = dist.min(dim=1)
         table = best.indices.reshape(n, n)
@@ -111,7 +71,74 @@ def _close(mats: torch.Tensor, atol: float) -> Group:
             raise ValueError("the candidates' products do not form a group table")
         # A_g <- polar(mean_h A_h^T A_{h g})
         els = _polar(torch.einsum("hji,hgjk->gik", els, els[table]) / n)
-    return Group.from_matrices(els, atol=max(atol, 1e-6))
+    return Group.from_matrices(_align(els, atol), atol=1e-6)
+
+
+def _simple_axes() -> torch.Tensor:
+    v = torch.tensor([p for p in itertools.product((-1.0, 0.0, 1.0), repeat=3) if any(p)], dtype=torch.float64)
+    return v / v.norm(dim=1, keepdim=True)
+
+
+def _rotation_between(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """The smallest rotation taking unit vector ``a`` to unit vector ``b``."""
+    axis = torch.linalg.cross(a, b)
+    s, c = float(axis.norm()), float(a @ b)
+    if s < 1e-15:
+        return torch.eye(3, dtype=torch.float64)
+    return rotation_3d(axis / s, torch.tensor([math.atan2(s, c)], dtype=torch.float64))[0]
+
+
+def _align(els: torch.Tensor, tol: float) -> torch.Tensor:
+    """Conjugate an exact group by a small rotation so that its axes become simple directions.
+
+    The elements found in data are exact as a group but carry the measurement's orientation
+    error. When that orientation lies within ``tol`` of one with axes (3-D) or mirror lines (2-D)
+    along the coordinate axes or their diagonals, the whole group is turned onto it: a
+    conjugation, so it stays an exact group. A group in a generic orientation is left as it is.
+    """
+    tol = min(tol, 0.02)
+    infos = [describe_matrix(e) for e in els[1:]]
+    if els.shape[-1] == 2:
+        lines = [i["angle"] for i in infos if i["kind"] == "reflection"]
+        if not lines:
+            return els
+        psi = lines[0]
+        target = round(psi / (math.pi / 4)) * (math.pi / 4)
+        if abs(target - psi) > tol:
+            return els
+        q = rotation_2d(torch.tensor([target - psi], dtype=torch.float64), dtype=torch.float64)[0]
+        return q @ els @ q.T
+    axes = []
+    for i in infos:
+        if i["axis"] is None:
+            continue
+        ang = i["angle"] if i["kind"] != "reflection" else math.pi
+        order = round(2 * math.pi / max(min(ang, 2 * math.pi - ang), 1e-9))
+        axes.append((order, torch.tensor(i["axis"], dtype=torch.float64)))
+    if not axes:
+        return els
+    axes.sort(key=lambda t: -t[0])
+    simple = _simple_axes()
+    u = axes[0][1]
+    s = simple[int(torch.argmax(simple @ u))]
+    if float(torch.acos((s @ u).clamp(max=1.0))) > tol:
+        return els
+    q = _rotation_between(u, s)
+    for _, v in axes[1:]:  # a second axis fixes the turn about the first
+        v = q @ v
+        v_perp = v - (v @ s) * s
+        if float(v_perp.norm()) < 0.5:
+            continue
+        cand = simple[(simple @ s).abs() < 1e-9]
+        w = cand[int(torch.argmax(cand @ (v_perp / v_perp.norm())))]
+        # turn about s taking v's projection onto w
+        vp = v_perp / v_perp.norm()
+        angle = math.atan2(float(torch.linalg.cross(vp, w) @ s), float(vp @ w))
+        if abs(angle) > tol:
+            return els
+        q = rotation_3d(s, torch.tensor([angle], dtype=torch.float64))[0] @ q
+        break
+    return q @ els @ q.T
 
 
 def _verify(group: Group, test: Callable[[torch.Tensor], torch.Tensor], threshold: float, known: Group | None,

@@ -26,10 +26,27 @@ def circular_runs(mask: torch.Tensor) -> list[tuple[int, int]]:
     return [((int(s) + shift) % n, int(e - s)) for s, e in zip(starts, ends)]
 
 
-def band_centres(mask: torch.Tensor, params: torch.Tensor) -> tuple[list[float], list[float], bool]:
+def close_gaps(mask: torch.Tensor, max_gap: int) -> torch.Tensor:
+    """Fill runs of rejected angles no longer than ``max_gap`` grid steps (circularly).
+
+    A gap narrower than the grid's resolution (the grid is twice as fine as the narrowest band
+    the buffer can resolve) is a statistical dip of one or two angles, not a boundary between
+    group elements.
+    """
+    if max_gap <= 0 or bool(mask.all()) or not bool(mask.any()):
+        return mask
+    out = mask.clone()
+    for start, length in circular_runs(~mask):
+        if length <= max_gap:
+            idx = (torch.arange(length) + start) % mask.shape[0]
+            out[idx] = True
+    return out
+
+
+def band_centres(mask: torch.Tensor, params: torch.Tensor, max_gap: int = 0) -> tuple[list[float], list[float], bool]:
     """Centre angle and width of every band; ``full`` when the whole circle is accepted."""
     n = mask.shape[0]
-    runs = circular_runs(mask)
+    runs = circular_runs(close_gaps(mask, max_gap))
     if runs and runs[0][1] == n:
         return [], [], True
     step = 2 * math.pi / n if n else 0.0

@@ -193,10 +193,16 @@ class SymmetryReport:
                 angles = ", ".join(f"{x:.0f}" for x in degs[:8]) + (" ..." if len(degs) > 8 else "")
             lines.append(f"  {fam.name:<40} {acc.numel():>6} {n_acc:>8}  {float(fam.confidence.max()):8.3f}  {angles}")
         lines.append(f"  group: {self.group.name} (order {self.group.order})")
-        for e in self.elements:
+        shown = self.elements[:12]
+        for e in shown:
             ax = "" if e.get("axis") is None else " axis (" + ", ".join(f"{c:+.3f}" for c in e["axis"]) + ")"
+            if e.get("continuous"):
+                lines.append(f"    every rotation{ax or ' (about the origin)'}")
+                continue
             lines.append(f"    {e['kind']:<15}{ax} angle {math.degrees(e['angle']):7.2f} deg"
                          f"  confidence {e['confidence']:.3f}")
+        if len(self.elements) > len(shown):
+            lines.append(f"    ... and {len(self.elements) - len(shown)} more elements")
         t = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in self.timings.items())
         lines.append(f"  timings: {t}")
         return "\n".join(lines)

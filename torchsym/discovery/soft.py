@@ -52,7 +52,7 @@ def soft_confidence(points, matrices, scale, *, tests=None) -> torch.Tensor:
 
 def refine(matrices: torch.Tensor, buffer: torch.Tensor, tests: torch.Tensor, scale, *,
            steps: int = 12) -> torch.Tensor:
-    """Move each matrix to a local maximum of :func:`soft_confidence`.
+    r"""Move each matrix to a local maximum of :func:`soft_confidence`.
 
     The iteration is the majorise-maximise (EM) scheme of the kernel objective, ICP-like: with
     each test's nearest buffer point ``b(a)`` and its kernel weight ``w_a`` held fixed, the

@@ -1,0 +1,37 @@
+"""The closed-form angular sweep equals the brute-force test at every grid angle."""
+
+import math
+
+import pytest
+import torch
+
+from torchsym.discovery.membership import scaled_nn_distance
+from torchsym.discovery.sweep import sweep_hits
+from torchsym.transforms import rotation_2d, rotation_3d
+
+
+@pytest.mark.parametrize("per_point", [False, True], ids=["fixed-eps", "per-point-radius"])
+@pytest.mark.parametrize("axis", [None, (0.0, 0.0, 1.0), (1.0, 2.0, 3.0)], ids=["2d", "z", "oblique"])
+def test_sweep_equals_brute_force(axis, per_point):
+    g = torch.Generator().manual_seed(0)
+    d = 2 if axis is None else 3
+    buf = torch.rand(1500, d, generator=g, dtype=torch.float64) * 2 - 1
+    tests = buf[torch.randint(1500, (150,), generator=g)] + 0.01
+    radius = torch.rand(1500, generator=g, dtype=torch.float64) * 0.08 + 0.02 if per_point else 0.07
+    inc = 0.034
+    count = math.ceil(2 * math.pi / inc)
+    ax = None if axis is None else torch.tensor(axis, dtype=torch.float64) / torch.tensor(axis).norm()
+    hits = sweep_hits(tests, buf, ax, inc, count, radius)
+    angles = torch.arange(count, dtype=torch.float64) * inc
+    mats = rotation_2d(angles, dtype=torch.float64) if d == 2 else rotation_3d(ax.expand(count, 3), angles)
+    moved = torch.einsum("kij,tj->kti", mats, tests)
+    brute = (scaled_nn_distance(moved, buf, radius) <= 1).T
+    disagree = (hits != brute).float().mean()
+    assert disagree < 1e-3  # only exact ties on an arc's end may differ
+    assert 0.05 < hits.float().mean() < 0.95  # a non-trivial case
+
+
+def test_points_on_the_axis_are_hits_at_every_angle():
+    buf = torch.tensor([[0.0, 0.0], [1.0, 0.0]], dtype=torch.float64)
+    tests = torch.tensor([[0.0, 0.0]], dtype=torch.float64)
+    assert bool(sweep_hits(tests, buf, None, 0.1, 62, 0.05).all())

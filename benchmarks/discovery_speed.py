@@ -2,9 +2,10 @@
 
     .venv/bin/python benchmarks/discovery_speed.py [--quick]
 
-Buffer: a FetchPush-like workspace, 7500 points in the upper half-ball of radius 0.25 (a table
-blocks z -> -z), num_tests 500, epsilon 0.1, the paper's full candidate set: 3 x 185 rotations
-about the coordinate axes + 3 coordinate reflections = 558 candidates.
+Buffer: a FetchPush-like workspace, 7500 points in an upper half-ball (a table blocks z -> -z)
+of radius 0.5 (about the Fetch gripper's reach around its reset position) and, as a denser
+case, 0.25; num_tests 500, epsilon 0.1, the paper's full candidate set: 3 x 185 rotations about
+the coordinate axes + 3 coordinate reflections = 558 candidates.
 
 (a) the paper's pseudo-code as written: a Python loop over candidates and tests, one numpy
     distance scan per test. Timed on a subset of candidates and extrapolated to 558 (printed).
@@ -76,15 +77,35 @@ def main(argv=None):
     args = ap.parse_args(argv)
     torch.set_num_threads(max(1, torch.get_num_threads()))
     eps, num_tests, n = 0.1, 500, 7500
-    buffer_t = demo_points("dome", n, seed=0) * 0.25
-    buffer = buffer_t.double().numpy()
     mats = paper_candidates()
     rng = np.random.default_rng(0)
     reps = 3 if args.quick else 5
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads; buffer {n} x 3, "
           f"{num_tests} tests, {len(mats)} candidates, epsilon {eps}")
+    for radius in (0.5, 0.25):
+        print(f"--- half-ball of radius {radius}")
+        compare(demo_points("dome", n, seed=0) * radius, mats, eps, num_tests, rng, reps, 6 if args.quick else 12)
 
-    subset = 6 if args.quick else 12
+    sizes = [100_000] if args.quick else [100_000, 1_000_000]
+    for m in sizes:
+        big_t = demo_points("dome", m, seed=1) * 0.5
+        big = big_t.double().numpy()
+        tb, _ = timed(lambda: kdtree_confidences(big, mats, num_tests, eps, rng), 1 if m > 1e5 else 3)
+        tc, r = timed(lambda: torchsym.discover(big_t, method="paper", num_tests=num_tests, epsilon=eps),
+                      1 if m > 1e5 else 3)
+        print(f"buffer {m:>8} (radius 0.5): (b) cKDTree {tb:7.2f} s   (c) torchsym {tc:7.2f} s "
+              f"(tests {r.timings['test']:.2f} s)  (b)/(c) {tb / tc:5.2f}x")
+
+    buffer_t = demo_points("dome", n, seed=0) * 0.5
+    tcal, r = timed(lambda: torchsym.discover(buffer_t), 3 if args.quick else 5)
+    stages = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in r.timings.items())
+    print(f"calibrated mode on the 7500-point buffer (radius 0.5): {tcal:.2f} s ({stages}); group {r.group.name}")
+    return 0
+
+
+def compare(buffer_t, mats, eps, num_tests, rng, reps, subset):
+    buffer = buffer_t.double().numpy()
+
     pick = np.linspace(0, len(mats) - 1, subset).astype(int)
     t_loop, _ = timed(lambda: loop_confidences(buffer, mats[pick], num_tests, eps, rng), 1)
     t_a = t_loop / subset * len(mats)
@@ -93,8 +114,15 @@ def main(argv=None):
     t_b, conf_b = timed(lambda: kdtree_confidences(buffer, mats, num_tests, eps, rng), reps)
     print(f"(b) cKDTree:      {t_b * 1e3:8.1f} ms")
 
-    t_c, rep = timed(lambda: torchsym.discover(buffer_t, method="paper", num_tests=num_tests, epsilon=eps), reps)
-    t_ct = rep.timings["test"]
+    stage = []
+
+    def run_c():
+        r = torchsym.discover(buffer_t, method="paper", num_tests=num_tests, epsilon=eps)
+        stage.append(r.timings["test"])
+        return r
+
+    t_c, rep = timed(run_c, reps)
+    t_ct = statistics.median(stage)
     conf_c = np.concatenate([f.confidence.numpy() for f in rep.families])
     print(f"(c) torchsym:     {t_c * 1e3:8.1f} ms total, {t_ct * 1e3:.1f} ms candidate tests "
           f"(group assembly {rep.timings['group'] * 1e3:.1f} ms); group {rep.group.name}")
@@ -104,21 +132,6 @@ def main(argv=None):
           f"share within 3 binomial SE {(diff <= 3 * se + 1e-9).mean():.3f}")
     print(f"    speed-up (c) vs (a): {t_a / t_c:8.0f}x   (c) vs (b): {t_b / t_c:6.1f}x   "
           f"[test stage alone: {t_a / t_ct:.0f}x, {t_b / t_ct:.1f}x]")
-
-    sizes = [100_000] if args.quick else [100_000, 1_000_000]
-    for m in sizes:
-        big_t = demo_points("dome", m, seed=1) * 0.25
-        big = big_t.double().numpy()
-        tb, _ = timed(lambda: kdtree_confidences(big, mats, num_tests, eps, rng), 1 if m > 1e5 else 3)
-        tc, r = timed(lambda: torchsym.discover(big_t, method="paper", num_tests=num_tests, epsilon=eps),
-                      1 if m > 1e5 else 3)
-        print(f"buffer {m:>8}: (b) cKDTree {tb:7.2f} s   (c) torchsym {tc:7.2f} s "
-              f"(tests {r.timings['test']:.2f} s)  ratio {tb / tc:5.1f}x")
-
-    tcal, r = timed(lambda: torchsym.discover(buffer_t), 3 if args.quick else 5)
-    stages = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in r.timings.items())
-    print(f"calibrated mode on the 7500-point buffer: {tcal:.2f} s ({stages}); group {r.group.name}")
-    return 0
 
 
 if __name__ == "__main__":

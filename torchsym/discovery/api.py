@@ -13,6 +13,7 @@ from ..transforms import describe_matrix, rotation_3d
 from .assemble import assemble_group
 from .bands import band_centres
 from .calibration import KNN, Calibration, calibrate, decision_threshold
+from .grid import BallGrid
 from .candidates import Family, grid_count, planar_families, principal_axes, spatial_families
 from .membership import scaled_nn_distance
 from .report import FamilyResult, SymmetryReport
@@ -187,9 +188,16 @@ def _paper(pts, epsilon, threshold, num_tests, inc, gen, seed) -> SymmetryReport
         results.append((fam, _sweep_family(fam, [(draw(), pts, eps)], inc, count)))
     # reflections over each coordinate axis (2-D) / plane (3-D): negate one coordinate
     flips = torch.stack([torch.diag(torch.where(torch.arange(d) == i, -1.0, 1.0)) for i in range(d)]).double()
+    buf = pts.to(dtype)
+    try:
+        grid = BallGrid(buf, eps)
+        within = grid.hits
+    except ValueError:  # epsilon tiny next to the buffer's extent: scan directly
+        def within(q):
+            return scaled_nn_distance(q, buf, eps) <= 1
     tests = torch.stack([draw() for _ in range(d)])  # fresh draws per candidate, (d, T, d)
     moved = torch.einsum("kij,ktj->kti", flips.to(dtype).to(pts.device), tests.to(dtype))
-    conf = (scaled_nn_distance(moved, pts.to(dtype), eps) <= 1).double().mean(dim=1)
+    conf = within(moved).double().mean(dim=1)
     names = (["reflection over the y-axis (x -> -x)", "reflection over the x-axis (y -> -y)"] if d == 2 else
              ["reflection over plane yoz (x -> -x)", "reflection over plane xoz (y -> -y)",
               "reflection over plane xoy (z -> -z)"])
@@ -205,7 +213,7 @@ def _paper(pts, epsilon, threshold, num_tests, inc, gen, seed) -> SymmetryReport
 
     def test(mats):
         moved = torch.einsum("kij,tj->kti", mats.to(dtype).to(pts.device), test_pts.to(dtype))
-        return (scaled_nn_distance(moved, pts.to(dtype), eps) <= 1).double().mean(dim=1).cpu()
+        return within(moved).double().mean(dim=1).cpu()
 
     reps, conts = _representatives(results)
     mats = torch.stack([m for m, _, _ in reps]) if reps else torch.zeros(0, d, d, dtype=torch.float64)

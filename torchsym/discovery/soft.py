@@ -43,8 +43,10 @@ def soft_confidence(points, matrices, scale, *, tests=None) -> torch.Tensor:
     elif float(scale) <= 0:
         raise ValueError(f"scale must be > 0, got {scale!r}")
     tests = buffer if tests is None else tests
-    mats = mats.to(buffer.dtype)
-    moved = torch.einsum("kij,tj->kti", mats, tests.to(buffer.dtype))
+    mats = mats.to(dtype=buffer.dtype, device=buffer.device)
+    if isinstance(scale, torch.Tensor):
+        scale = scale.to(device=buffer.device)
+    moved = torch.einsum("kij,tj->kti", mats, tests.to(dtype=buffer.dtype, device=buffer.device))
     q = scaled_nn_distance(moved, buffer, scale)
     conf = torch.exp(-0.5 * q * q).mean(dim=1)
     return conf[0] if single else conf

@@ -83,34 +83,51 @@ def sweep_hits(
 
     ra, pa, za = _cylindrical(tests, axis)
     rb, pb, zb = _cylindrical(buffer, axis)
-    key_a, key_b = (ra, rb) if axis is None else (za, zb)
+    # candidates for a test: |r_b - r_a| <= eps and (3-D) z_b within eps of z_a. The buffer is
+    # sorted by (z bin, r) with bins of eps / 2, so the candidates of each of the five nearest
+    # z bins form one contiguous range, found by bisection.
+    if axis is None:
+        key_b = rb
+        seg_lo_key, seg_hi_key = (ra - eps_max)[:, None], (ra + eps_max)[:, None]
+    else:
+        bin_w = eps_max / 2
+        span = float(rb.max()) + 4 * eps_max + 1.0  # r range per bin, with room either side
+        zbin_b = torch.floor(zb / bin_w)
+        key_b = zbin_b * span + rb
+        offsets = torch.arange(-2, 3, device=device, dtype=work)
+        zbin_a = torch.floor(za / bin_w)[:, None] + offsets
+        seg_lo_key = zbin_a * span + (ra - eps_max)[:, None]
+        seg_hi_key = zbin_a * span + (ra + eps_max)[:, None]
     key_b, order = torch.sort(key_b)
     rb, pb, zb = rb[order], pb[order], zb[order]
     if per_point:
         rad = rad[order]
-    lo = torch.searchsorted(key_b, key_a - eps_max, side="left")
-    hi = torch.searchsorted(key_b, key_a + eps_max, side="right")
-    lengths = hi - lo
-
     n_tests = tests.shape[0]
-    width = count + 1
+    n_seg = seg_lo_key.shape[1]
+    lo = torch.searchsorted(key_b, seg_lo_key.reshape(-1).contiguous(), side="left")
+    hi = torch.searchsorted(key_b, seg_hi_key.reshape(-1).contiguous(), side="right")
+    lengths = (hi - lo).clamp_min(0)
+    owner = torch.arange(n_tests, device=device).repeat_interleave(n_seg)
+
+    width = 2 * count + 1
     diff = torch.zeros(n_tests * width, dtype=torch.int32, device=device)
     two_pi = 2 * math.pi
-    # chunk the tests so that each chunk holds at most _PAIR_BUDGET pairs
+    # chunk the segments so that each chunk holds at most _PAIR_BUDGET pairs
     cum = torch.cumsum(lengths, 0).cpu()
+    n_all = lengths.shape[0]
     bounds, start = [], 0
-    while start < n_tests:
+    while start < n_all:
         base = int(cum[start - 1]) if start > 0 else 0
         stop = int(torch.searchsorted(cum, torch.tensor(base + _PAIR_BUDGET, dtype=cum.dtype), side="right"))
         stop = max(stop, start + 1)
-        bounds.append((start, min(stop, n_tests)))
+        bounds.append((start, min(stop, n_all)))
         start = stop
     for s, e in bounds:
         ln = lengths[s:e]
         total = int(ln.sum())
         if total == 0:
             continue
-        ti = torch.repeat_interleave(torch.arange(s, e, device=device), ln)
+        ti = torch.repeat_interleave(owner[s:e], ln)
         offsets = torch.cumsum(ln, 0) - ln
         within = torch.arange(total, device=device) - torch.repeat_interleave(offsets, ln)
         bi = lo[s:e].repeat_interleave(ln) + within
@@ -119,28 +136,20 @@ def sweep_hits(
         eps2 = (rad[bi] ** 2) if per_point else eps_max**2
         num = r1 * r1 + r2 * r2 + (za[ti] - zb[bi]) ** 2 - eps2
         den = 2 * r1 * r2
-        full = num <= -den  # cos(alpha) <= -1: every angle (includes points on the axis)
-        part = (~full) & (num <= den) & (den > 0)
-        rows = ti * width
-
-        if bool(full.any()):
-            fr = rows[full]
-            diff.index_add_(0, fr, torch.ones_like(fr, dtype=torch.int32))
-            diff.index_add_(0, fr + count, -torch.ones_like(fr, dtype=torch.int32))
-        if not bool(part.any()):
-            continue
-        rows = rows[part]
-        alpha = torch.acos((num[part] / den[part]).clamp(-1.0, 1.0))
-        centre = pb[bi[part]] - pa[ti[part]]
-        arc_lo = torch.remainder(centre - alpha, two_pi)
+        # branch-free: each pair adds one range [k0, k1) on a doubled circle (0 to 4 pi, folded
+        # below); pairs with no arc get an empty range, a whole-circle arc gets [0, count)
+        cos_a = torch.where(den > 0, num / den.clamp_min(1e-30), torch.where(num <= 0, -2.0, 2.0))
+        alpha = torch.acos(cos_a.clamp(-1.0, 1.0))
+        arc_lo = torch.remainder(pb[bi] - pa[ti] - alpha, two_pi)
         arc_hi = arc_lo + 2 * alpha
-        k0 = torch.ceil(arc_lo / increment).clamp(0, count).long()
-        k1 = (torch.floor(arc_hi / increment) + 1).clamp(0, count).long()
-        w1 = (torch.floor((arc_hi - two_pi) / increment) + 1).clamp(0, count).long()
+        # slots 0..count-1 hold the grid angles, slots count+j the angles 2 pi + j * increment
+        k0 = torch.ceil(arc_lo / increment).clamp_max(count)
+        k1 = torch.where(arc_hi < two_pi, torch.floor(arc_hi / increment) + 1,
+                         count + torch.floor((arc_hi - two_pi) / increment) + 1).clamp(max=2 * count)
+        k0 = torch.where(cos_a <= -1, 0.0, k0)
+        k1 = torch.where(cos_a <= -1, float(count), torch.where(cos_a > 1, k0, torch.maximum(k1, k0)))
+        rows = ti * width
         ones = torch.ones_like(rows, dtype=torch.int32)
-        diff.index_add_(0, rows + k0, ones)
-        diff.index_add_(0, rows + k1, -ones)
-        diff.index_add_(0, rows, ones)  # the wrapped part [0, w1)
-        diff.index_add_(0, rows + w1, -ones)
-    counts = torch.cumsum(diff.view(n_tests, width), dim=1)[:, :count]
-    return counts > 0
+        diff.index_add_(0, torch.cat([rows + k0.long(), rows + k1.long()]), torch.cat([ones, -ones]))
+    run = torch.cumsum(diff.view(n_tests, width), dim=1)
+    return (run[:, :count] + run[:, count : 2 * count]) > 0

@@ -4,12 +4,11 @@ import math
 
 import pytest
 import torch
+from conftest import TILT_2D, TILT_3D
 
 import torchsym
 from torchsym.datasets import demo_points
 from torchsym.transforms import reflection_2d, rotation_2d
-
-from conftest import TILT_2D, TILT_3D
 
 PLANAR = [
     ("square", "D4"),

@@ -13,8 +13,8 @@ from ..transforms import describe_matrix, rotation_3d
 from .assemble import assemble_group
 from .bands import band_centres
 from .calibration import KNN, Calibration, calibrate, decision_threshold
-from .grid import BallGrid
 from .candidates import Family, grid_count, planar_families, principal_axes, spatial_families
+from .grid import BallGrid
 from .membership import scaled_nn_distance
 from .report import FamilyResult, SymmetryReport
 from .soft import refine
@@ -110,7 +110,7 @@ def _representatives(families: list[tuple[Family, FamilyResult]], max_gap: int =
                 conts.append((float(res.confidence.mean()), fam.axis if fam.axis is not None else True))
             centres, widths = [0.0, math.pi / 2], [0.0, 0.0]
         for c, w in zip(centres, widths):
-            if fam.kind == "rotation" and min(c, 2 * math.pi - c) < 1e-9 + _band_half(res, c):
+            if fam.kind == "rotation" and (min(c, 2 * math.pi - c) < 1e-9 or _in_identity_band(res, c)):
                 continue  # the identity's band
             m = fam.matrices(torch.tensor([c], dtype=torch.float64, device=fam.pre.device))[0].cpu()
             k = int(torch.argmin(torch.abs(torch.remainder(res.params - c + math.pi, 2 * math.pi) - math.pi)))
@@ -121,34 +121,20 @@ def _representatives(families: list[tuple[Family, FamilyResult]], max_gap: int =
     return reps, conts
 
 
-def _dedupe(mats: torch.Tensor, confs: torch.Tensor, tol: float):
-    """Keep one matrix per cluster (max-abs distance < tol), the most confident first."""
-    if mats.shape[0] == 0:
-        return mats, confs
-    order = torch.argsort(confs, descending=True)
-    mats, confs = mats[order], confs[order]
-    keep: list[int] = []
-    for i in range(mats.shape[0]):
-        if not keep or float((mats[keep] - mats[i]).abs().amax(dim=(1, 2)).min()) >= tol:
-            keep.append(i)
-    return mats[keep], confs[keep]
-
-
-def _band_half(res: FamilyResult, centre: float) -> float:
-    """Half-width of the band containing the grid angle 0, if ``centre`` is in it."""
-    if not bool(res.accepted[0]):
-        return -1.0
-    n = res.accepted.numel()
+def _in_identity_band(res: FamilyResult, centre: float) -> bool:
+    """Whether ``centre`` lies in the accepted run of grid angles around angle 0."""
     acc = res.accepted.tolist()
+    if not acc[0]:
+        return False
+    n = len(acc)
     right = next((i for i in range(n) if not acc[i]), n)
     left = next((i for i in range(n) if not acc[(n - i) % n]), n)
     step = 2 * math.pi / n
-    lo, hi = -left * step, right * step
     c = centre if centre <= math.pi else centre - 2 * math.pi
-    return math.inf if lo - 1e-12 <= c <= hi + 1e-12 else -1.0
+    return -left * step - 1e-12 <= c <= right * step + 1e-12
 
 
-def _describe_elements(group: Group, test, threshold) -> list[dict]:
+def _describe_elements(group: Group, test) -> list[dict]:
     out = []
     if not group.is_finite:
         out.append({"kind": "rotation", "axis": None if group.axis is None else group.axis.tolist(),
@@ -223,7 +209,7 @@ def _paper(pts, epsilon, threshold, num_tests, inc, gen, seed) -> SymmetryReport
     timings["group"] = time.perf_counter() - t0
     params = {"method": "paper", "epsilon": eps, "threshold": thr, "num_tests": t, "angle_increment": inc,
               "seed": seed, "device": str(pts.device), "continuous_axes": len(conts)}
-    return SymmetryReport("paper", d, n, params, [r for _, r in results], _describe_elements(group, test, thr),
+    return SymmetryReport("paper", d, n, params, [r for _, r in results], _describe_elements(group, test),
                           group, timings)
 
 
@@ -310,7 +296,7 @@ def _calibrated(pts, epsilon, threshold, num_tests, inc, gen, seed) -> SymmetryR
               "reference_points": int(cal.folds[0].reference.shape[0]), "angle_increment": step, "snap_atol": atol,
               "seed": seed, "device": str(pts.device), "epsilon": epsilon}
     return SymmetryReport("calibrated", d, n, params, [r for _, r in results],
-                          _describe_elements(group, test, cal.threshold), group, timings)
+                          _describe_elements(group, test), group, timings)
 
 
 def _refine_axis(axis: torch.Tensor, cal: Calibration, step: float) -> torch.Tensor:

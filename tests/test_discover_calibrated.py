@@ -53,12 +53,14 @@ def test_tilted_planar(name, expected):
     pts = demo_points(name, 2000, seed=3) @ TILT_2D.T
     group = torchsym.discover(pts, seed=3).group
     assert group.name == expected
-    # the group holds the tilted symmetries themselves, not just a group of the same type
+    # the group holds the tilted symmetries themselves, not just a group of the same type:
+    # rotations exactly, mirror lines to the buffer's orientation precision (about a degree for
+    # 2000 points of a filled shape: only the boundary carries orientation information)
     n = int(expected[1:])
-    assert group.contains(rotation_2d(torch.tensor([2 * math.pi / n]))[0].double(), atol=0.02)
+    assert group.contains(rotation_2d(torch.tensor([2 * math.pi / n], dtype=torch.float64))[0], atol=1e-9)
     if expected.startswith("D"):
         line = 0.3 + (math.pi / 2 if name == "triangle" else 0.0)
-        assert group.contains(reflection_2d(torch.tensor([line]))[0].double(), atol=0.02)
+        assert group.contains(reflection_2d(torch.tensor([line]))[0].double(), atol=0.04)
 
 
 @pytest.mark.parametrize("name,expected", [("box", "D2h"), ("cylinder", "Dinfh"), ("cube", "Oh")])

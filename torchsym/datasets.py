@@ -18,7 +18,7 @@ name               group  what it is
 ``cube``           Oh     uniformly filled cube ``[-1, 1]^3``
 ``cylinder``       Dinfh  solid cylinder, radius 1, height 1 about z, centred
 ``dome``           Cinfv  upper half-ball (a table blocks z -> -z)
-``propeller``      C4     the pinwheel extruded to ``0 <= z <= 0.5``: chiral in 3-D
+``propeller``      C4     the pinwheel extruded to ``0 <= z <= 0.5`` and twisted: chiral in 3-D
 =================  =====  ====================================================================
 """
 
@@ -97,9 +97,12 @@ def _ell(n, g):
 
 
 def _propeller(n, g):
+    # the pinwheel, extruded to 0 <= z <= 0.5 and twisted by 1.2 rad per unit height
     xy = _pinwheel(n, g)
-    z = 0.5 * torch.rand(n, 1, generator=g, dtype=torch.float64)
-    return torch.cat([xy, z], 1)
+    z = 0.5 * torch.rand(n, generator=g, dtype=torch.float64)
+    c, s = torch.cos(1.2 * z), torch.sin(1.2 * z)
+    x, y = c * xy[:, 0] - s * xy[:, 1], s * xy[:, 0] + c * xy[:, 1]
+    return torch.stack([x, y, z], 1)
 
 
 DEMOS = {

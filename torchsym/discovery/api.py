@@ -9,15 +9,15 @@ import torch
 
 from .._checks import as_points, check_int, check_positive, check_unit_interval, resolve_device
 from ..groups import Group
-from ..transforms import describe_matrix, rotation_3d
+from ..transforms import describe_matrix, perpendicular, rotation_3d
 from .assemble import assemble_group
 from .bands import band_centres
 from .calibration import KNN, Calibration, calibrate, decision_threshold
-from .candidates import Family, grid_count, planar_families, principal_axes, spatial_families
+from .candidates import Family, grid_count, planar_families, spatial_families, symmetry_axis
 from .grid import BallGrid
 from .membership import scaled_nn_distance
 from .report import FamilyResult, SymmetryReport
-from .soft import refine
+from .soft import refine, soft_confidence
 from .sweep import sweep_hits
 
 __all__ = ["discover"]
@@ -256,10 +256,11 @@ def _calibrated(pts, epsilon, threshold, num_tests, inc, gen, seed) -> SymmetryR
         for fam in planar_families(device=pts.device):
             results.append((fam, _sweep_family(fam, folds, step, count)))
     else:
-        axes3, unique = principal_axes(pts, generator=gen)
+        found = symmetry_axis(pts, generator=gen)
         eye = torch.eye(3, dtype=torch.float64, device=pts.device)
-        if unique is not None:
-            main = [axes3[unique].to(pts.device)]
+        if found is not None:
+            axis, spread = found
+            main = [_sharpen_axis(axis.to(pts.device), spread, cal, step, count)]
         else:
             main = _screen_axes(cal, step, count)
         for axis in _dedupe_axes(main):
@@ -299,14 +300,68 @@ def _calibrated(pts, epsilon, threshold, num_tests, inc, gen, seed) -> SymmetryR
                           _describe_elements(group, test), group, timings)
 
 
-def _refine_axis(axis: torch.Tensor, cal: Calibration, step: float) -> torch.Tensor:
-    """Sharpen a continuous rotation axis: refine a quarter turn about it, keep its axis."""
+def _rotation_score(axis: torch.Tensor, sub, step: float, count: int) -> float:
+    """How well rotations about ``axis`` map the buffer into itself: the mean of the best tenth
+    of the rotation family's confidences outside the identity's neighbourhood."""
+    fam = spatial_families(axis, kinds=("rotation",))[0]
+    conf = _sweep_family(fam, sub, step, count).confidence
+    keep = max(1, count // 8)
+    inner = conf[keep:-keep]
+    return float(inner.topk(max(1, inner.numel() // 10)).values.mean())
+
+
+def _sharpen_axis(axis: torch.Tensor, spread: float, cal: Calibration, step: float, count: int) -> torch.Tensor:
+    """Pattern search for the rotation axis around a moment estimate of sampling error ``spread``.
+
+    A moment's axis is known to a few degrees; a quarter turn about an axis that far off moves
+    boundary points beyond the tolerance and can hide a band. Six axes on a ring of radius
+    ``2 * spread`` around the current best are scored by :func:`_rotation_score`; the search
+    moves to a better one or halves the ring, three times. An axis already snapped to a
+    coordinate axis or diagonal is kept.
+    """
+    if bool(((axis.abs() < 1e-12) | ((axis.abs() - axis.abs().max()).abs() < 1e-12)).all()):
+        return axis
     f0 = cal.folds[0]
+    sub = [(f0.tests[:512], f0.reference, f0.radius)]
+    best, best_score = axis, _rotation_score(axis, sub, step, count)
+    radius = 2 * max(spread, step)
+    for _ in range(4):
+        e1 = perpendicular(best)
+        e2 = torch.linalg.cross(best, e1)
+        moved = False
+        for k in range(6):
+            a = 2 * math.pi * k / 6
+            cand = best * math.cos(radius) + math.sin(radius) * (math.cos(a) * e1 + math.sin(a) * e2)
+            sc = _rotation_score(cand, sub, step, count)
+            if sc > best_score:
+                best, best_score, moved = cand / cand.norm(), sc, True
+        if not moved:
+            radius /= 2
+    return best
+
+
+def _refine_axis(axis: torch.Tensor, cal: Calibration, step: float) -> torch.Tensor:
+    """Sharpen a continuous rotation axis: refine a quarter turn about it, keep its axis if better.
+
+    Refinement of one rotation is weak on filled shapes (only the boundary carries orientation
+    information), so the refined axis replaces the sweep's only when rotations about it score a
+    higher soft confidence.
+    """
+    f0 = cal.folds[0]
+    ref, tests, scale = f0.reference.double(), f0.tests.double(), f0.radius.double()
     quarter = rotation_3d(axis.double(), torch.tensor([math.pi / 2], dtype=torch.float64, device=axis.device))
-    better = refine(quarter, f0.reference.double(), f0.tests[:512].double(), f0.radius.double())
+    better = refine(quarter, ref, tests[:512], scale)
     new = torch.tensor(describe_matrix(better[0])["axis"], dtype=torch.float64)
     old = axis.double().cpu()
-    return new if float((new @ old).abs()) > math.cos(4 * step) else old
+    if float((new @ old).abs()) < math.cos(4 * step):
+        return old
+    angles = torch.tensor([math.pi / 2, math.pi, 3 * math.pi / 2], dtype=torch.float64)
+
+    def score(u):
+        mats = rotation_3d(u.to(ref.device).expand(3, 3), angles.to(ref.device))
+        return float(soft_confidence(ref, mats, scale, tests=tests).mean())
+
+    return new if score(new) > score(old) else old
 
 
 def _screen_axes(cal: Calibration, step: float, count: int, n_axes: int = 96, keep: int = 12):

@@ -12,8 +12,8 @@ scale, the density and the shape of the buffer (its Sec. IV-B). Here:
    ``k``-th nearest-neighbour distance times one global factor ``s``, so sparse regions get wide
    balls and dense regions narrow ones. ``s`` is set so that the identity hits a fraction
    ``coverage`` of the held-out points: the tolerance is the one at which the buffer "contains"
-   fresh samples of itself. ``s`` is picked on every other held-out point and the identity's
-   baseline measured on the others, so the baseline is an honest estimate for fresh points.
+   fresh samples of itself. The quantile of each half of the held-out points is evaluated on the
+   other half, so the identity's baseline is an honest estimate for fresh points.
 3. **Decision.** A true symmetry maps held-out points to points distributed like fresh samples
    (when the density is symmetric; the adaptive scale absorbs smooth asymmetry), so its miss rate
    ``m_g`` should match the identity's ``m_0 = 1 - coverage``. A candidate is accepted when
@@ -99,13 +99,16 @@ def calibrate(points: torch.Tensor, *, num_tests: int | None, generator: torch.G
         floor = float(positive.median()) * 1e-3 if positive.numel() else 1e-12
         rho = rho.clamp_min(max(floor, 1e-12))
         raw.append((ref, tests, rho, scaled_nn_distance(tests, ref, rho)))
-    # the scale is chosen on every other test point and the baseline measured on the rest: a
-    # quantile taken on the very points it is then evaluated on would flatter the identity
-    q = torch.cat([r[3] for r in raw])
-    pick = torch.zeros(q.numel(), dtype=torch.bool, device=q.device)
-    pick[::2] = True
-    scale = max(float(torch.quantile(q[pick].double(), COVERAGE)), 1e-9)
+    # A quantile taken on the very points it is then evaluated on would flatter the identity. So
+    # the held-out points are split in two, each half's quantile is evaluated on the other half
+    # (two honest estimates of the coverage of fresh points), and the scale is their mean.
+    q = torch.cat([r[3] for r in raw]).double()
+    even, odd = q[::2], q[1::2]
+    if odd.numel() == 0:
+        odd = even
+    s_even = float(torch.quantile(even, COVERAGE))
+    s_odd = float(torch.quantile(odd, COVERAGE))
+    scale = max(0.5 * (s_even + s_odd), 1e-9)
+    baseline = 0.5 * (float((odd <= s_even).double().mean()) + float((even <= s_odd).double().mean()))
     folds = [Fold(ref, tests, rho * scale) for ref, tests, rho, _ in raw]
-    held = q[~pick] if bool((~pick).any()) else q
-    baseline = float((held <= scale).float().mean())
-    return Calibration(folds, scale, baseline, decision_threshold(baseline, q.numel(), baseline_tests=held.numel()))
+    return Calibration(folds, scale, baseline, decision_threshold(baseline, q.numel()))

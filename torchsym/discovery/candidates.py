@@ -18,8 +18,9 @@ family               ``P``                        ``g(theta)``
 ===================  ==========================  =============================================
 
 A 3-D symmetry ``g`` of a cloud whose second-moment matrix has a non-degenerate eigenvector
-``u`` maps ``u`` to ``±u`` (``g`` commutes with the moment matrix), so the four 3-D families
-about ``u`` contain *every* symmetry of such a cloud.
+``u`` maps ``u`` to ``±u`` (``g`` commutes with the moment matrix), and one of a cloud with a
+non-zero centroid fixes the centroid's direction, so the four 3-D families about such a ``u``
+contain *every* symmetry of the cloud (see :func:`symmetry_axis`).
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ import torch
 
 from ..transforms import perpendicular, reflection_3d, rotation_2d, rotation_3d
 
-__all__ = ["Family", "planar_families", "spatial_families", "grid_count", "principal_axes"]
+__all__ = ["Family", "planar_families", "spatial_families", "grid_count", "symmetry_axis"]
 
 
 def grid_count(increment: float) -> int:
@@ -132,38 +133,57 @@ def _gaps(vals: torch.Tensor) -> torch.Tensor:
     return d.min(dim=-1).values
 
 
-def principal_axes(points: torch.Tensor, *, generator: torch.Generator | None = None, resamples: int = 32,
-                   z: float = 6.0):
-    """Eigen-analysis of the second-moment matrix about the origin.
+def _spread(u: torch.Tensor, boot: torch.Tensor) -> float:
+    """RMS angle between ``u`` and its bootstrap replicates ``boot`` (sign-free)."""
+    return float(torch.acos((boot @ u).abs().clamp(max=1.0)).pow(2).mean().sqrt())
 
-    Any symmetry commutes with the second-moment matrix, so it maps an eigenvector whose
-    eigenvalue is simple to plus or minus itself. Returns ``(axes, unique)``: the ``(3, 3)``
-    eigenvectors as rows, and the index of the eigenvector whose eigenvalue is most separated
-    from the others, if that gap exceeds ``z`` bootstrap standard errors; else ``None`` (the
-    moment matrix is isotropic within sampling noise and says nothing about the axes).
-    """
-    p = points.to(torch.float64)
-    m = p.T @ p / p.shape[0]
-    vals, vecs = torch.linalg.eigh(m)
-    gaps = _gaps(vals)
-    best = int(torch.argmax(gaps))
-    idx = torch.randint(p.shape[0], (resamples, p.shape[0]), generator=generator).to(p.device)
-    boot = p[idx]
-    bm = boot.transpose(1, 2) @ boot / p.shape[0]
-    bvals, bvecs = torch.linalg.eigh(bm)
-    noise = float(_gaps(bvals)[:, best].std())
-    if float(gaps[best]) <= z * noise + 1e-12:
-        return vecs.T.contiguous(), None
-    axes = vecs.T.contiguous()
-    # snap the unique axis to a simple direction when it lies within its own sampling spread
-    u = axes[best]
-    spread = float(torch.acos((bvecs[:, :, best] @ u).abs().clamp(max=1.0)).pow(2).mean().sqrt())
+
+def _snap(u: torch.Tensor, spread: float) -> torch.Tensor:
+    """``u`` snapped to a simple direction when one lies within 4x its sampling ``spread``."""
     simple = _simple_directions(u.dtype, u.device)
     cos = (simple @ u).abs()
     k = int(torch.argmax(cos))
     if float(torch.acos(cos[k].clamp(max=1.0))) <= max(4 * spread, 1e-9):
-        axes[best] = simple[k]
-    return axes, best
+        return simple[k] * torch.sign(simple[k] @ u)
+    return u
+
+
+def symmetry_axis(points: torch.Tensor, *, generator: torch.Generator | None = None, resamples: int = 32,
+                  z: float = 6.0) -> tuple[torch.Tensor, float] | None:
+    """A unit axis that every symmetry of the cloud maps to plus or minus itself, if the data name one.
+
+    * **First moment.** A linear symmetry fixes the centroid ``c``; if ``c`` is non-zero beyond
+      ``z`` bootstrap standard errors, every symmetry fixes its direction (a workspace above a
+      table: rotations about the vertical, mirrors containing it).
+    * **Second moment.** A symmetry commutes with ``M = E[x x^T]``, so it maps an eigenvector
+      with a simple eigenvalue to plus or minus itself; used when that eigenvalue's gap to the
+      others exceeds ``z`` bootstrap standard errors.
+    * Otherwise ``None``: the moments are isotropic within sampling noise (a cube, a sphere).
+
+    When both moments name an axis, the one with the smaller bootstrap spread is used. Returns
+    ``(axis, spread)`` (the RMS sampling error of its direction, radians), the axis snapped to a
+    coordinate axis or diagonal when that lies within 4x the spread; or ``None``.
+    """
+    p = points.to(torch.float64)
+    n = p.shape[0]
+    idx = torch.randint(n, (resamples, n), generator=generator).to(p.device)
+    boot = p[idx]
+    found = []
+    c = p.mean(dim=0)
+    bc = boot.mean(dim=1)
+    if float(c.norm()) > z * float((bc - c).norm(dim=1).pow(2).mean().sqrt()) + 1e-12:
+        u = c / c.norm()
+        found.append((u, _spread(u, bc / bc.norm(dim=1, keepdim=True))))
+    vals, vecs = torch.linalg.eigh(p.T @ p / n)
+    gaps = _gaps(vals)
+    best = int(torch.argmax(gaps))
+    bvals, bvecs = torch.linalg.eigh(boot.transpose(1, 2) @ boot / n)
+    if float(gaps[best]) > z * float(_gaps(bvals)[:, best].std()) + 1e-12:
+        found.append((vecs[:, best], _spread(vecs[:, best], bvecs[:, :, best])))
+    if not found:
+        return None
+    u, spread = min(found, key=lambda t: t[1])
+    return _snap(u, spread), spread
 
 
 def _simple_directions(dtype, device) -> torch.Tensor:

@@ -74,13 +74,16 @@ def timed(fn, repeats):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer repeats, no 1e6 buffer")
+    ap.add_argument("--device", default="cpu", help="device for torchsym (c); (a) and (b) run on the CPU")
     args = ap.parse_args(argv)
+    global DEVICE
+    DEVICE = args.device
     torch.set_num_threads(max(1, torch.get_num_threads()))
     eps, num_tests, n = 0.1, 500, 7500
     mats = paper_candidates()
     rng = np.random.default_rng(0)
     reps = 3 if args.quick else 5
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads; buffer {n} x 3, "
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, torchsym on {DEVICE}; buffer {n} x 3, "
           f"{num_tests} tests, {len(mats)} candidates, epsilon {eps}")
     for radius in (0.5, 0.25):
         print(f"--- half-ball of radius {radius}")
@@ -90,21 +93,31 @@ def main(argv=None):
     for m in sizes:
         big_t = demo_points("dome", m, seed=1) * 0.5
         big = big_t.double().numpy()
+        big_t = big_t.to(DEVICE)
         tb, _ = timed(lambda: kdtree_confidences(big, mats, num_tests, eps, rng), 1 if m > 1e5 else 3)
         tc, r = timed(lambda: torchsym.discover(big_t, method="paper", num_tests=num_tests, epsilon=eps),
                       1 if m > 1e5 else 3)
         print(f"buffer {m:>8} (radius 0.5): (b) cKDTree {tb:7.2f} s   (c) torchsym {tc:7.2f} s "
               f"(tests {r.timings['test']:.2f} s)  (b)/(c) {tb / tc:5.2f}x")
 
-    buffer_t = demo_points("dome", n, seed=0) * 0.5
+    buffer_t = (demo_points("dome", n, seed=0) * 0.5).to(DEVICE)
     tcal, r = timed(lambda: torchsym.discover(buffer_t), 3 if args.quick else 5)
     stages = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in r.timings.items())
     print(f"calibrated mode on the 7500-point buffer (radius 0.5): {tcal:.2f} s ({stages}); group {r.group.name}")
     return 0
 
 
+DEVICE = "cpu"
+
+
+def _sync():
+    if DEVICE.startswith("cuda"):
+        torch.cuda.synchronize()
+
+
 def compare(buffer_t, mats, eps, num_tests, rng, reps, subset):
     buffer = buffer_t.double().numpy()
+    buffer_t = buffer_t.to(DEVICE)
 
     pick = np.linspace(0, len(mats) - 1, subset).astype(int)
     t_loop, _ = timed(lambda: loop_confidences(buffer, mats[pick], num_tests, eps, rng), 1)
@@ -118,6 +131,7 @@ def compare(buffer_t, mats, eps, num_tests, rng, reps, subset):
 
     def run_c():
         r = torchsym.discover(buffer_t, method="paper", num_tests=num_tests, epsilon=eps)
+        _sync()
         stage.append(r.timings["test"])
         return r
 

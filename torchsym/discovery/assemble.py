@@ -27,11 +27,9 @@ def _loose_closure(gens: torch.Tensor, tol: float, max_size: int = 240) -> torch
     while frontier.shape[0] and elements.shape[0] <= max_size:
         dist = (frontier[:, None] - elements[None]).abs().amax(dim=(2, 3)).min(dim=1).values
         frontier = frontier[dist > tol]
-        keep: list[int] = []
-        for i in range(frontier.shape[0]):  # merge near-duplicates within the frontier
-            if all(float((frontier[i] - frontier[j]).abs().max()) > tol for j in keep):
-                keep.append(i)
-        frontier = frontier[keep]
+        if frontier.shape[0] > 1:  # merge near-duplicates within the frontier: keep the first
+            close = (frontier[:, None] - frontier[None]).abs().amax(dim=(2, 3)) <= tol
+            frontier = frontier[~torch.tril(close, diagonal=-1).any(dim=1)]
         elements = torch.cat([elements, frontier])
         frontier = (frontier[:, None] @ gens[None]).reshape(-1, d, d)
     return elements

@@ -195,6 +195,9 @@ def assemble_group(dim: int, elements: torch.Tensor, confidences: torch.Tensor,
                 image = h @ axis
                 if float(torch.abs(image @ axis)) < 1 - atol:
                     continue  # does not normalise the rotation axis
+            elif float(torch.linalg.det(h)) < 0:
+                # with every rotation present, all mirrors are one coset: use (x, y) -> (x, -y)
+                h = torch.diag(torch.tensor([1.0, -1.0], dtype=torch.float64))
             try:
                 trial = Group.continuous(axis=axis, extra=torch.stack(extras + [h]), dim=dim, atol=atol)
             except ValueError:

@@ -7,7 +7,18 @@ generate, with the representations that equivariant layers are built from.
 
 from .discovery import Candidate, SymmetryReport, discover, soft_confidence
 from .groups import Group
+from .nn import EquivariantLinear, EquivariantMLP, check_equivariance
 
 __version__ = "0.1.0"
 
-__all__ = ["discover", "soft_confidence", "SymmetryReport", "Candidate", "Group", "__version__"]
+__all__ = [
+    "discover",
+    "soft_confidence",
+    "SymmetryReport",
+    "Candidate",
+    "Group",
+    "EquivariantLinear",
+    "EquivariantMLP",
+    "check_equivariance",
+    "__version__",
+]

@@ -1,0 +1,122 @@
+"""Speed of EquivariantMLP against a plain MLP of the same widths (one process).
+
+    .venv/bin/python benchmarks/layers_speed.py [--quick]
+
+Groups D4 (2-D, order 8) and the full octahedral group Oh (3-D, order 48, from a 90 degree turn
+about z, a 120 degree turn about (1, 1, 1) and -I); standard representation in, trivial out,
+hidden layers of regular channels (widths rounded up to a multiple of |G|); batch 256; float32
+on the CPU. Measured: forward in train mode, forward in eval mode (under torch.no_grad), one
+training step (forward, MSE loss, backward, Adam step), parameter counts, and the construction
+time of an EquivariantLinear with 32 regular channels of Oh in and out (basis cache cleared).
+Each figure is the median of several runs; ratios are equivariant / plain in this process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import time
+
+import torch
+from torch import nn
+
+from torchsym.groups import Group
+from torchsym.groups import representations as reps
+from torchsym.nn import EquivariantLinear, EquivariantMLP, clear_basis_cache
+from torchsym.transforms import rotation_3d
+
+
+def octahedral_full() -> Group:
+    f64 = torch.float64
+    z = rotation_3d(torch.tensor([0, 0, 1.0], dtype=f64), [math.pi / 2])
+    diag = rotation_3d(torch.tensor([1, 1, 1.0], dtype=f64), [2 * math.pi / 3])
+    return Group.from_matrices(torch.cat([z, diag, -torch.eye(3, dtype=f64)[None]]))
+
+
+def plain_like(mlp: EquivariantMLP) -> nn.Sequential:
+    layers = []
+    for m in mlp.net:
+        layers.append(nn.Linear(m.in_features, m.out_features) if hasattr(m, "export") else nn.ReLU())
+    return nn.Sequential(*layers)
+
+
+def median_time(fn, iters: int, runs: int) -> float:
+    fn()
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        for _ in range(iters):
+            fn()
+        times.append((time.perf_counter() - t0) / iters)
+    return statistics.median(times)
+
+
+def bench(model: nn.Module, x, y, iters: int, runs: int) -> dict:
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+
+    def step():
+        opt.zero_grad(set_to_none=True)
+        nn.functional.mse_loss(model(x), y).backward()
+        opt.step()
+
+    model.train()
+    out = {"train_step": median_time(step, iters, runs)}
+    with torch.no_grad():
+        out["forward_train"] = median_time(lambda: model(x), iters, runs)
+        model.eval()
+        out["forward_eval"] = median_time(lambda: model(x), iters, runs)
+    model.train()
+    out["params"] = sum(p.numel() for p in model.parameters())
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repeats")
+    args = parser.parse_args()
+    iters, runs = (10, 3) if args.quick else (30, 7)
+    torch.manual_seed(0)
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, batch 256, float32, CPU")
+    print(f"medians of {runs} runs of {iters} calls\n")
+    header = f"{'case':<26}{'':>10}{'equivariant':>14}{'plain':>12}{'ratio':>8}"
+    print(header)
+    print("-" * len(header))
+    for gname, group, hidden in (
+        ("D4", Group.dihedral(4), (256, 256)),
+        ("Oh", octahedral_full(), (256, 256)),
+        ("Oh", octahedral_full(), (1536, 1536)),
+    ):
+        mlp = EquivariantMLP(group, hidden=hidden)
+        plain = plain_like(mlp)
+        widths = [m.out_features for m in mlp.net if hasattr(m, "export")][:-1]
+        x = torch.randn(256, group.dim)
+        y = torch.randn(256, 1)
+        e, p = bench(mlp, x, y, iters, runs), bench(plain, x, y, iters, runs)
+        case = f"{gname} hidden {widths}"
+        for key in ("forward_train", "forward_eval", "train_step"):
+            print(f"{case:<26}{key:>14}{e[key] * 1e3:>10.3f} ms{p[key] * 1e3:>9.3f} ms"
+                  f"{e[key] / p[key]:>7.2f}x")
+        print(f"{case:<26}{'params':>14}{e['params']:>13d}{p['params']:>12d}"
+              f"{e['params'] / p['params']:>7.3f}x")
+    group = octahedral_full()
+    reg = reps.regular(group)
+    times = []
+    for _ in range(3 if args.quick else 5):
+        clear_basis_cache()
+        t0 = time.perf_counter()
+        EquivariantLinear(group, (reg, 32), (reg, 32))
+        times.append(time.perf_counter() - t0)
+    print(f"\nEquivariantLinear(Oh, 32 x regular -> 32 x regular), basis cache cleared: "
+          f"{statistics.median(times) * 1e3:.1f} ms (median of {len(times)})")
+    clear_basis_cache()
+    from torchsym.nn.basis import equivariant_basis
+
+    t0 = time.perf_counter()
+    equivariant_basis(reg, reg, method="reynolds")
+    print(f"same 48 x 48 block by the generic Reynolds solver: "
+          f"{(time.perf_counter() - t0) * 1e3:.1f} ms")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,246 @@
+"""Specification of torchsym.nn layers: EquivariantLinear, EquivariantMLP, check_equivariance."""
+
+from __future__ import annotations
+
+import io
+import math
+import time
+
+import pytest
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from torch import nn
+
+from torchsym.groups import Group
+from torchsym.groups import representations as reps
+from torchsym.nn import EquivariantLinear, EquivariantMLP, check_equivariance, clear_basis_cache
+from torchsym.transforms import rotation_3d
+
+F64 = torch.float64
+
+
+def octahedral_full() -> Group:
+    z = rotation_3d(torch.tensor([0, 0, 1.0], dtype=F64), [math.pi / 2])
+    diag = rotation_3d(torch.tensor([1, 1, 1.0], dtype=F64), [2 * math.pi / 3])
+    return Group.from_matrices(torch.cat([z, diag, -torch.eye(3, dtype=F64)[None]]))
+
+
+def d2h() -> Group:
+    signs = ([-1, 1, 1], [1, -1, 1], [1, 1, -1])
+    return Group.from_matrices(torch.stack([torch.diag(torch.tensor(s, dtype=F64)) for s in signs]))
+
+
+OH = octahedral_full()
+GROUPS = {
+    **{f"C{n}": Group.cyclic(n) for n in range(1, 9)},
+    **{f"D{n}": Group.dihedral(n) for n in range(1, 7)},
+    "SO2/8": Group.so2().discretize(8),
+    "O2/8": Group.o2().discretize(8),
+    "D2h": d2h(),
+    "Oh": OH,
+}
+
+
+@pytest.fixture(autouse=True)
+def _seed():
+    torch.manual_seed(0)
+
+
+@pytest.mark.parametrize("gid", GROUPS)
+def test_linear_is_equivariant_for_mixed_reps(gid):
+    g = GROUPS[gid]
+    std, reg, det, triv = reps.standard(g), reps.regular(g), reps.det(g), reps.trivial(g)
+    in_rep = [std + det, triv, (reg, 2)]
+    out_rep = [(reg, 2), std, det, triv]
+    layer = EquivariantLinear(g, in_rep, out_rep)
+    with torch.no_grad():  # a non-zero bias, so that its invariance is tested too
+        for p in layer.bias_coeffs:
+            p.normal_()
+    assert check_equivariance(layer, g, in_rep, out_rep) <= 1e-5
+    layer.eval()
+    assert check_equivariance(layer, g, in_rep, out_rep) <= 1e-5
+
+
+@pytest.mark.parametrize("gid", ["C4", "D4", "D6", "SO2/8", "O2/8", "D2h", "Oh"])
+def test_mlp_is_equivariant(gid):
+    g = GROUPS[gid]
+    mlp = EquivariantMLP(g, out_rep=reps.standard(g) + reps.trivial(g), hidden=(64, 64))
+    assert check_equivariance(mlp, g, mlp.in_rep, mlp.out_rep) <= 1e-5
+
+
+@pytest.mark.parametrize(("group", "name", "order"), [
+    (Group.so2(), "C8", 8), (Group.o2(), "D8", 16)], ids=["SO2", "O2"])
+def test_mlp_discretizes_a_continuous_group(group, name, order):
+    mlp = EquivariantMLP(group, hidden=(40,), n=8)
+    assert mlp.group.name == name and mlp.group.order == order
+    assert mlp.net[0].out_features == math.ceil(40 / order) * order
+    assert check_equivariance(mlp, mlp.group, mlp.in_rep, mlp.out_rep) <= 1e-5
+
+
+def test_check_equivariance_catches_a_plain_linear_layer():
+    g = GROUPS["D4"]
+    plain = nn.Linear(2, 2)
+    err = check_equivariance(plain, g, reps.standard(g), reps.standard(g))
+    assert err > 1e-2
+    with pytest.raises(AssertionError, match="not equivariant under D4"):
+        check_equivariance(plain, g, reps.standard(g), reps.standard(g), atol=1e-5)
+
+
+@pytest.mark.parametrize("mode", ["train", "eval"])
+def test_export_gives_identical_outputs(mode):
+    g = GROUPS["D4"]
+    mlp = EquivariantMLP(g, hidden=(32, 32))
+    getattr(mlp, mode)()
+    plain = mlp.export()
+    assert all(type(m) in (nn.Linear, nn.ReLU) for m in plain)
+    x = torch.randn(16, 2)
+    with torch.no_grad():
+        assert torch.equal(mlp(x), plain(x))
+
+
+@pytest.mark.parametrize("opt", ["sgd", "adam-foreach"])
+def test_eval_cache_is_rebuilt_after_an_optimizer_step(opt):
+    g = GROUPS["D4"]
+    layer = EquivariantLinear(g, reps.standard(g), (reps.regular(g), 2)).eval()
+    make = {
+        "sgd": lambda p: torch.optim.SGD(p, lr=0.1, foreach=False),
+        "adam-foreach": lambda p: torch.optim.Adam(p, lr=0.1, foreach=True),
+    }[opt]
+    optimizer = make(layer.parameters())
+    x = torch.randn(8, 2)
+    before = layer(x).detach()
+    (layer(x) - 1).square().sum().backward()  # eval mode: the cached weight still passes gradients
+    assert all(p.grad is not None and p.grad.abs().sum() > 0 for p in layer.parameters())
+    optimizer.step()
+    after = layer(x).detach()
+    assert not torch.allclose(before, after)
+    assert torch.allclose(after, layer.export()(x), atol=1e-6)
+
+
+def test_eval_gradients_match_train_gradients():
+    g = GROUPS["D3"]
+    layer = EquivariantLinear(g, (reps.regular(g), 2), [reps.standard(g), reps.trivial(g)])
+    x = torch.randn(8, 12)
+    grads = {}
+    for mode in ("train", "eval"):
+        getattr(layer, mode)()
+        layer.zero_grad()
+        layer(x).sin().sum().backward()
+        grads[mode] = [p.grad.clone() for p in layer.parameters()]
+    for a, b in zip(grads["train"], grads["eval"]):
+        assert torch.allclose(a, b, atol=1e-6)
+
+
+def test_state_dict_is_the_same_in_train_and_eval():
+    g = GROUPS["D4"]
+    mlp = EquivariantMLP(g, hidden=(16,))
+    train_keys = list(mlp.train().state_dict())
+    mlp.eval()
+    mlp(torch.randn(3, 2))  # fills the eval caches
+    assert list(mlp.state_dict()) == train_keys
+    assert not any("cache" in k or "basis" in k for k in train_keys)
+
+
+def test_save_load_round_trip_is_exact():
+    g = GROUPS["D6"]
+    a = EquivariantMLP(g, hidden=(24, 24)).eval()
+    buf = io.BytesIO()
+    torch.save(a.state_dict(), buf)
+    buf.seek(0)
+    torch.manual_seed(123)
+    b = EquivariantMLP(g, hidden=(24, 24)).eval()
+    x = torch.randn(10, 2)
+    b(x)  # a stale cache must not survive load_state_dict
+    b.load_state_dict(torch.load(buf, weights_only=True))
+    assert torch.equal(a(x), b(x))
+
+
+def test_init_preserves_variance():
+    g = GROUPS["D4"]
+    spec = (reps.regular(g), 16)
+    x = torch.randn(4096, 128)
+    ratios = []
+    for seed in range(4):
+        torch.manual_seed(seed)
+        layer = EquivariantLinear(g, spec, spec, bias=False)
+        with torch.no_grad():
+            ratios.append(float(layer(x).var(0).mean()))
+    assert 0.8 < sum(ratios) / len(ratios) < 1.25
+
+
+def test_copies_share_one_block_basis():
+    clear_basis_cache()
+    reg = reps.regular(OH)
+    t0 = time.perf_counter()
+    layer = EquivariantLinear(OH, (reg, 32), (reg, 32))
+    assert time.perf_counter() - t0 < 2.0  # measured about 0.1 s; loose for shared machines
+    assert layer.in_features == layer.out_features == 32 * 48
+    assert sum(p.numel() for p in layer.coeffs) == 32 * 32 * 48
+    x = torch.randn(4, 32 * 48)
+    assert check_equivariance(layer, OH, (reg, 32), (reg, 32), x=x) <= 1e-5
+
+
+def test_direct_sum_of_equal_blocks_is_detected():
+    g = GROUPS["D3"]
+    reg = reps.regular(g)
+    layer = EquivariantLinear(g, reg + reg + reg, [reg, (reg, 2)])
+    assert [f.mult for f in layer.in_fields] == [3] and [f.mult for f in layer.out_fields] == [3]
+    assert check_equivariance(layer, g, reg + reg + reg, (reg, 3)) <= 1e-5
+
+
+def test_clear_errors_name_the_argument():
+    d4, c4 = GROUPS["D4"], GROUPS["C4"]
+    with pytest.raises(ValueError, match="in_rep"):
+        EquivariantLinear(d4, reps.standard(c4), reps.standard(d4))
+    with pytest.raises(ValueError, match=r"out_rep\[1\]"):
+        EquivariantLinear(d4, reps.standard(d4), [reps.standard(d4), reps.det(c4)])
+    with pytest.raises(ValueError, match="group SO"):
+        EquivariantLinear(Group.so2(), reps.standard(c4), reps.standard(c4))
+    with pytest.raises(ValueError, match="multiplicity"):
+        EquivariantLinear(d4, (reps.regular(d4), 0), reps.standard(d4))
+    layer = EquivariantLinear(d4, reps.standard(d4), reps.det(d4))
+    with pytest.raises(ValueError, match="in_rep.size=2"):
+        layer(torch.randn(4, 3))
+    with pytest.raises(ValueError, match="out_rep.size=2"):
+        check_equivariance(layer, d4, reps.standard(d4), reps.standard(d4))
+
+
+BLOCKS = ["standard", "regular", "det", "trivial"]
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    kind=st.sampled_from(["cyclic", "dihedral"]),
+    n=st.integers(1, 7),
+    ins=st.lists(st.tuples(st.sampled_from(BLOCKS), st.integers(1, 2)), min_size=1, max_size=3),
+    outs=st.lists(st.tuples(st.sampled_from(BLOCKS), st.integers(1, 2)), min_size=1, max_size=3),
+)
+def test_random_direct_sums_are_equivariant(kind, n, ins, outs):
+    g = Group.cyclic(n) if kind == "cyclic" else Group.dihedral(n)
+    build = {"standard": reps.standard, "regular": reps.regular, "det": reps.det,
+             "trivial": reps.trivial}
+    in_rep = [(build[b](g), m) for b, m in ins]
+    out_rep = [(build[b](g), m) for b, m in outs]
+    layer = EquivariantLinear(g, in_rep, out_rep)
+    with torch.no_grad():
+        for p in layer.bias_coeffs:
+            p.normal_()
+    assert check_equivariance(layer, g, in_rep, out_rep) <= 1e-5
+    # the number of free coefficients is the character inner product of the sums
+    chi_in = sum(m * build[b](g).character for b, m in ins)
+    chi_out = sum(m * build[b](g).character for b, m in outs)
+    assert sum(p.numel() for p in layer.coeffs) == round(float(chi_in @ chi_out) / g.order)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device on this machine")
+def test_cuda_matches_cpu():
+    g = OH
+    mlp = EquivariantMLP(g, hidden=(96,))
+    x = torch.randn(32, 3)
+    cpu = mlp(x)
+    gpu = mlp.cuda()
+    assert torch.allclose(gpu(x.cuda()).cpu(), cpu, atol=1e-5)
+    assert check_equivariance(gpu, g, gpu.in_rep, gpu.out_rep) <= 1e-5
+    gpu.eval()
+    assert torch.allclose(gpu(x.cuda()).cpu(), cpu, atol=1e-5)

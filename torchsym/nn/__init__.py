@@ -1,0 +1,31 @@
+"""Equivariant layers built from the groups and representations of :mod:`torchsym.groups`.
+
+* ``basis.py``: :func:`equivariant_basis` (orthonormal basis of the maps commuting with the
+  group), :func:`invariant_basis`, :func:`equivariant_basis_blocks` (copies of one block), an
+  in-memory cache (:func:`clear_basis_cache`).
+* ``linear.py``: :class:`EquivariantLinear`, exportable to ``nn.Linear``.
+* ``mlp.py``: :class:`EquivariantMLP`, regular-representation hidden channels.
+* ``checks.py``: :func:`check_equivariance`, the public test helper.
+"""
+
+from torchsym.nn.basis import (
+    clear_basis_cache,
+    equivariant_basis,
+    equivariant_basis_blocks,
+    hom_dimension,
+    invariant_basis,
+)
+from torchsym.nn.checks import check_equivariance
+from torchsym.nn.linear import EquivariantLinear
+from torchsym.nn.mlp import EquivariantMLP
+
+__all__ = [
+    "EquivariantLinear",
+    "EquivariantMLP",
+    "check_equivariance",
+    "clear_basis_cache",
+    "equivariant_basis",
+    "equivariant_basis_blocks",
+    "hom_dimension",
+    "invariant_basis",
+]

@@ -1,0 +1,357 @@
+"""The equivariant linear layer.
+
+A layer maps a direct sum of *fields* (copies of block representations) to another:
+
+.. math:: \\rho_{in} = \\bigoplus_i \\beta_i^{\\oplus m_i}, \\qquad
+          \\rho_{out} = \\bigoplus_j \\gamma_j^{\\oplus n_j}, \\qquad
+          f(x) = W x + b,
+
+with :math:`\\rho_{out}(g) W = W \\rho_{in}(g)` and :math:`\\rho_{out}(g) b = b`. The weight block
+from the copies of :math:`\\beta_i` to those of :math:`\\gamma_j` is
+:math:`W_{ji}[o, :, i', :] = \\sum_k c_{ji}[o, i', k]\\, B^{ji}_k` with the block basis
+:math:`B^{ji}` (:func:`~torchsym.nn.basis.equivariant_basis`), so ``N`` copies of a block cost one
+small solve.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from torchsym.groups.group import ContinuousGroupError, Group
+from torchsym.groups.representations import Representation
+from torchsym.nn.basis import (
+    equivariant_basis,
+    generator_indices,
+    invariant_basis,
+    rep_key,
+    same_group,
+)
+
+__all__ = ["EquivariantLinear", "RepSpec"]
+
+RepSpec = Representation | tuple | list
+"""A representation, ``(block, multiplicity)``, or a list of those (a direct sum in order)."""
+
+
+class Field(NamedTuple):
+    """``mult`` consecutive copies of the block representation ``rep``."""
+
+    rep: Representation
+    mult: int
+    key: tuple
+
+    @property
+    def size(self) -> int:
+        return self.rep.size * self.mult
+
+
+def check_group(group, name: str = "group") -> Group:
+    if not isinstance(group, Group):
+        raise TypeError(f"{name} must be a torchsym Group, got {type(group).__name__}")
+    if not group.is_finite:
+        raise ContinuousGroupError(
+            f"{name} {group.name} is continuous: equivariant layers need a finite group; "
+            f"pass {name}.discretize(n) (EquivariantMLP does this for you)"
+        )
+    return group
+
+
+def _split_copies(rep: Representation) -> tuple[Representation, int]:
+    """``(block, m)`` with ``rep = block + ... + block`` (m copies), the smallest block found."""
+    n = rep.size
+    idx = generator_indices(rep.group)
+    gens = rep.matrices[idx]
+    for b in range(1, n):
+        if n % b:
+            continue
+        m = n // b
+        first = gens[:, :b, :b]
+        tiled = torch.einsum("pq,kab->kpaqb", torch.eye(m, dtype=gens.dtype), first)
+        if torch.allclose(gens, tiled.reshape(gens.shape), atol=1e-9, rtol=0):
+            block = Representation(rep.group, rep.matrices[:, :b, :b], name=rep.name, check=False)
+            return block, m
+    return rep, 1
+
+
+def parse_fields(spec, group: Group, name: str) -> list[Field]:
+    """Normalise a :data:`RepSpec` to a list of fields, merging consecutive equal blocks."""
+    items = [spec] if _is_item(spec) else spec
+    if not isinstance(items, (list, tuple)) or len(items) == 0:
+        raise TypeError(
+            f"{name} must be a Representation, a (Representation, multiplicity) pair or a "
+            f"non-empty list of those, got {type(spec).__name__}"
+        )
+    fields: list[Field] = []
+    for pos, item in enumerate(items):
+        where = name if items is not spec else f"{name}[{pos}]"
+        if not _is_item(item):
+            raise TypeError(
+                f"{where} must be a Representation or a (Representation, multiplicity) pair, "
+                f"got {type(item).__name__}"
+            )
+        rep, mult = (item, 1) if isinstance(item, Representation) else item
+        if isinstance(mult, bool) or not isinstance(mult, int) or mult < 1:
+            raise ValueError(f"{where}: multiplicity must be an int >= 1, got {mult!r}")
+        if not same_group(rep.group, group):
+            raise ValueError(
+                f"{where} ({rep.name}) is a representation of {rep.group!r}, but group is "
+                f"{group!r}; build the representation from the same group"
+            )
+        block, copies = _split_copies(rep)
+        key = rep_key(block)
+        if fields and fields[-1].key == key:
+            last = fields.pop()
+            fields.append(Field(last.rep, last.mult + mult * copies, key))
+        else:
+            fields.append(Field(block, mult * copies, key))
+    return fields
+
+
+def _is_item(x) -> bool:
+    return isinstance(x, Representation) or (
+        isinstance(x, tuple) and len(x) == 2 and isinstance(x[0], Representation)
+    )
+
+
+def describe_fields(fields: list[Field]) -> str:
+    return " + ".join(f"{f.rep.name}" + (f"x{f.mult}" if f.mult > 1 else "") for f in fields)
+
+
+class _Cached(torch.autograd.Function):
+    """Returns the cached eval-mode weight and bias; gradients still reach the coefficients."""
+
+    @staticmethod
+    def forward(ctx, module, weight, bias, *params):
+        ctx.module = module
+        ctx.save_for_backward(*params)
+        return weight.view_as(weight), bias.view_as(bias)
+
+    @staticmethod
+    def backward(ctx, grad_w, grad_b):
+        params = ctx.saved_tensors
+        with torch.enable_grad():
+            leaves = [p.detach().requires_grad_() for p in params]
+            w, b = ctx.module._expand(leaves)
+            outs, grads = [w], [grad_w]
+            if b.numel():
+                outs.append(b)
+                grads.append(grad_b)
+            got = torch.autograd.grad(outs, leaves, grads, allow_unused=True)
+        return (None, None, None, *got)
+
+
+class EquivariantLinear(nn.Module):
+    """Linear map commuting with the group action: :math:`f(\\rho_{in}(g) x) = \\rho_{out}(g) f(x)`.
+
+    .. math:: f(x) = W x + b, \\qquad \\rho_{out}(g)\\, W = W \\rho_{in}(g), \\quad
+              \\rho_{out}(g)\\, b = b \\quad \\forall g \\in G.
+
+    The weight is :math:`W = \\sum_k c_k B_k` over an orthonormal basis of the equivariant maps,
+    per pair of input/output blocks (copies of a block share one basis); the bias lies in the
+    invariant subspace of ``out_rep``. Initialisation: :math:`c \\sim \\mathcal N(0, \\sigma^2)`
+    with :math:`\\sigma^2 = b_{out} / \\sum_i m_i k_i` per output block, which makes the mean
+    output variance equal the input variance (unit-variance, uncorrelated inputs); bias zero.
+
+    In training :attr:`weight` is rebuilt from the coefficients each call; in eval mode it is
+    cached in a non-persistent buffer (so the state_dict is the same in both modes), rebuilt when
+    a coefficient is changed in place (optimizer step, ``load_state_dict``) or on ``train()`` /
+    ``eval()``. Changes through ``param.data`` are not seen: call ``train()`` after them.
+
+    Args:
+        group: a finite group (a continuous one raises ``ValueError``: discretize it).
+        in_rep: a :class:`~torchsym.groups.Representation`, a ``(block, multiplicity)`` pair, or
+            a list of those (their direct sum, in order). Direct sums of equal blocks are
+            detected and solved once.
+        out_rep: the same, for the output.
+        bias: add an invariant bias.
+
+    Shapes: ``(..., in_rep.size) -> (..., out_rep.size)``.
+
+    Example:
+        >>> import torch
+        >>> from torchsym.groups import Group, representations as reps
+        >>> g = Group.dihedral(4)
+        >>> layer = EquivariantLinear(g, reps.standard(g), (reps.regular(g), 4))
+        >>> layer(torch.randn(10, 2)).shape
+        torch.Size([10, 32])
+        >>> type(layer.export()).__name__
+        'Linear'
+    """
+
+    def __init__(self, group: Group, in_rep: RepSpec, out_rep: RepSpec, bias: bool = True):
+        super().__init__()
+        self.group = check_group(group)
+        if not isinstance(bias, bool):
+            raise TypeError(f"bias must be a bool, got {type(bias).__name__}")
+        self.in_fields = parse_fields(in_rep, self.group, "in_rep")
+        self.out_fields = parse_fields(out_rep, self.group, "out_rep")
+        self.in_features = sum(f.size for f in self.in_fields)
+        self.out_features = sum(f.size for f in self.out_fields)
+        self.use_bias = bias
+        self.coeffs = nn.ParameterList()
+        self.bias_coeffs = nn.ParameterList()
+        # one entry per (out field, in field): None or (param index, form, buffer prefix)
+        self._plan: list[list[tuple | None]] = []
+        self._bias_plan: list[tuple | None] = []
+        names: dict[tuple, str] = {}
+        for j, fo in enumerate(self.out_fields):
+            row = []
+            for fi in self.in_fields:
+                basis = equivariant_basis(fi.rep, fo.rep)
+                if basis.shape[0] == 0:
+                    row.append(None)
+                    continue
+                prefix, form = self._basis_buffers(names, (fi.key, fo.key), basis)
+                self.coeffs.append(nn.Parameter(torch.empty(fo.mult, fi.mult, basis.shape[0])))
+                row.append((len(self.coeffs) - 1, form, prefix))
+            self._plan.append(row)
+            inv = invariant_basis(fo.rep) if bias else torch.zeros(0, fo.rep.size)
+            if inv.shape[0]:
+                self.register_buffer(f"bias_basis{j}", inv.float(), persistent=False)
+                self.bias_coeffs.append(nn.Parameter(torch.zeros(fo.mult, inv.shape[0])))
+                self._bias_plan.append((len(self.bias_coeffs) - 1, f"bias_basis{j}"))
+            else:
+                self._bias_plan.append(None)
+        self.register_buffer("_anchor", torch.zeros(()), persistent=False)
+        self.register_buffer("_weight_cache", None, persistent=False)
+        self.register_buffer("_bias_cache", None, persistent=False)
+        self._cache_version: tuple | None = None
+        self.reset_parameters()
+
+    def _basis_buffers(self, names: dict, key: tuple, basis: torch.Tensor) -> tuple[str, str]:
+        """Register the block basis once per block pair: sparse (gather) or dense (einsum)."""
+        nonzero = basis.abs() > 1e-12
+        form = "gather" if bool((nonzero.sum(0) <= 1).all()) else "dense"
+        if key not in names:
+            prefix = f"basis{len(names)}"
+            names[key] = prefix
+            if form == "gather":
+                index = basis.abs().argmax(0)
+                value = basis.gather(0, index[None])[0]
+                self.register_buffer(f"{prefix}_index", index, persistent=False)
+                self.register_buffer(f"{prefix}_value", value.float(), persistent=False)
+            else:
+                self.register_buffer(prefix, basis.float(), persistent=False)
+        return names[key], form
+
+    def reset_parameters(self) -> None:
+        """Closed-form variance-preserving init of the coefficients; zero bias."""
+        with torch.no_grad():
+            for j, (fo, row) in enumerate(zip(self.out_fields, self._plan)):
+                total = sum(
+                    fi.mult * self.coeffs[entry[0]].shape[-1]
+                    for fi, entry in zip(self.in_fields, row)
+                    if entry is not None
+                )
+                for entry in row:
+                    if entry is not None:
+                        self.coeffs[entry[0]].normal_(0.0, math.sqrt(fo.rep.size / total))
+            for p in self.bias_coeffs:
+                p.zero_()
+        self._weight_cache = None
+
+    # --------------------------------------------------------------- weight expansion
+
+    def _params(self) -> list[torch.Tensor]:
+        return [*self.coeffs, *self.bias_coeffs]
+
+    def _block(self, coeff: torch.Tensor, form: str, prefix: str) -> torch.Tensor:
+        mo, mi, k = coeff.shape
+        if form == "gather":
+            index, value = getattr(self, f"{prefix}_index"), getattr(self, f"{prefix}_value")
+            bo, bi = index.shape
+            w = coeff.reshape(mo * mi, k).index_select(1, index.flatten())
+            w = w.view(mo, mi, bo, bi) * value
+            return w.permute(0, 2, 1, 3).reshape(mo * bo, mi * bi)
+        basis = getattr(self, prefix)
+        _, bo, bi = basis.shape
+        return torch.einsum("oik,kab->oaib", coeff, basis).reshape(mo * bo, mi * bi)
+
+    def _expand(self, params: list[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(weight (out, in), bias (out,) or empty)`` from the coefficient tensors."""
+        coeffs, bias_coeffs = params[: len(self.coeffs)], params[len(self.coeffs) :]
+        like = coeffs[0] if coeffs else self._anchor
+        rows = []
+        for fo, row in zip(self.out_fields, self._plan):
+            blocks = [
+                self._block(coeffs[e[0]], e[1], e[2])
+                if e is not None
+                else like.new_zeros(fo.size, fi.size)
+                for fi, e in zip(self.in_fields, row)
+            ]
+            rows.append(blocks[0] if len(blocks) == 1 else torch.cat(blocks, 1))
+        weight = rows[0] if len(rows) == 1 else torch.cat(rows, 0)
+        if not self.use_bias:
+            return weight, like.new_zeros(0)
+        parts = []
+        for fo, e in zip(self.out_fields, self._bias_plan):
+            if e is None:
+                parts.append(like.new_zeros(fo.size))
+            else:
+                parts.append((bias_coeffs[e[0]] @ getattr(self, e[1])).reshape(-1))
+        return weight, parts[0] if len(parts) == 1 else torch.cat(parts)
+
+    def _weights(self) -> tuple[torch.Tensor, torch.Tensor | None]:
+        params = self._params()
+        if self.training:
+            w, b = self._expand(params)
+        else:
+            version = tuple((p._version, p.data_ptr()) for p in params)
+            if self._weight_cache is None or version != self._cache_version:
+                with torch.no_grad():
+                    self._weight_cache, self._bias_cache = self._expand(params)
+                self._cache_version = version
+            w, b = self._weight_cache, self._bias_cache
+            if torch.is_grad_enabled() and any(p.requires_grad for p in params):
+                w, b = _Cached.apply(self, w, b, *params)
+        return w, (b if self.use_bias else None)
+
+    @property
+    def weight(self) -> torch.Tensor:
+        """``(out_features, in_features)`` equivariant weight."""
+        return self._weights()[0]
+
+    @property
+    def bias(self) -> torch.Tensor | None:
+        """``(out_features,)`` invariant bias, or ``None`` with ``bias=False``."""
+        return self._weights()[1]
+
+    def train(self, mode: bool = True) -> EquivariantLinear:
+        self._weight_cache, self._bias_cache, self._cache_version = None, None, None
+        return super().train(mode)
+
+    # --------------------------------------------------------------- forward, export
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if x.dim() == 0 or x.shape[-1] != self.in_features:
+            raise ValueError(
+                f"x must have last dimension in_rep.size={self.in_features}, "
+                f"got shape {tuple(x.shape)}"
+            )
+        w, b = self._weights()
+        return F.linear(x, w, b)
+
+    def export(self) -> nn.Linear:
+        """A plain ``nn.Linear`` with the same outputs (same device and dtype)."""
+        with torch.no_grad():
+            w, b = self._expand(self._params())
+            out = nn.Linear(
+                self.in_features, self.out_features, bias=self.use_bias, device=w.device,
+                dtype=w.dtype,
+            )
+            out.weight.copy_(w)
+            if self.use_bias:
+                out.bias.copy_(b)
+        return out
+
+    def extra_repr(self) -> str:
+        return (
+            f"group={self.group.name}, in_rep={describe_fields(self.in_fields)} "
+            f"({self.in_features}), out_rep={describe_fields(self.out_fields)} "
+            f"({self.out_features}), bias={self.use_bias}"
+        )

@@ -1,0 +1,80 @@
+"""``method="paper"``: the paper's candidate set and test, exactly (its Sec. III-B, Algorithm)."""
+
+from __future__ import annotations
+
+import time
+
+import torch
+
+from ..transforms import describe_matrix
+from .assemble import assemble_group
+from .candidates import Family, grid_count
+from .grid import BallGrid
+from .membership import scaled_nn_distance
+from .report import SymmetryReport
+from .scoring import describe_elements, fixed_family, representatives, sweep_family
+
+__all__ = ["PAPER_DEFAULTS", "paper_discover"]
+
+PAPER_DEFAULTS = {"epsilon": 0.1, "threshold": 0.5, "num_tests": 100}
+
+
+def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> SymmetryReport:
+    eps = PAPER_DEFAULTS["epsilon"] if epsilon is None else epsilon
+    thr = PAPER_DEFAULTS["threshold"] if threshold is None else threshold
+    t = PAPER_DEFAULTS["num_tests"] if num_tests is None else num_tests
+    n, d = pts.shape
+    dtype = torch.float64 if pts.dtype == torch.float64 else torch.float32
+    count = grid_count(inc)
+    timings = {}
+    t0 = time.perf_counter()
+
+    def draw():
+        return pts[torch.randint(n, (t,), generator=gen).to(pts.device)]
+
+    eye = torch.eye(d, dtype=torch.float64, device=pts.device)
+    axes = [None] if d == 2 else [eye[i] for i in range(3)]
+    results = []
+    for axis in axes:
+        label = "" if axis is None else " about " + "xyz"[int(axis.argmax())]
+        fam = Family("rotation" + label, "rotation", axis, eye)
+        results.append((fam, sweep_family(fam, [(draw(), pts, eps)], inc, count)))
+    # reflections over each coordinate axis (2-D) / plane (3-D): negate one coordinate
+    flips = torch.stack([torch.diag(torch.where(torch.arange(d) == i, -1.0, 1.0)) for i in range(d)]).double()
+    buf = pts.to(dtype)
+    try:
+        grid = BallGrid(buf, eps)
+        within = grid.hits
+    except ValueError:  # epsilon tiny next to the buffer's extent: scan directly
+        def within(q):
+            return scaled_nn_distance(q, buf, eps) <= 1
+    tests = torch.stack([draw() for _ in range(d)])  # fresh draws per candidate, (d, T, d)
+    moved = torch.einsum("kij,ktj->kti", flips.to(dtype).to(pts.device), tests.to(dtype))
+    conf = within(moved).double().mean(dim=1)
+    names = (["reflection over the y-axis (x -> -x)", "reflection over the x-axis (y -> -y)"] if d == 2 else
+             ["reflection over plane yoz (x -> -x)", "reflection over plane xoz (y -> -y)",
+              "reflection over plane xoy (z -> -z)"])
+    for i in range(d):
+        results.append((None, fixed_family(names[i], "reflection", flips[i : i + 1], conf[i : i + 1],
+                                            [describe_matrix(flips[i])])))
+    for _, res in results:
+        res.accepted = res.confidence > thr
+    timings["test"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    test_pts = draw()
+
+    def test(mats):
+        moved = torch.einsum("kij,tj->kti", mats.to(dtype).to(pts.device), test_pts.to(dtype))
+        return within(moved).double().mean(dim=1).cpu()
+
+    reps, conts = representatives(results)
+    mats = torch.stack([m for m, _, _ in reps]) if reps else torch.zeros(0, d, d, dtype=torch.float64)
+    confs = torch.tensor([c for _, c, _ in reps], dtype=torch.float64)
+    group = assemble_group(d, mats, confs, conts[0][1] if conts else None, test, thr, atol=max(inc, 1e-3),
+                           strict=True)
+    timings["group"] = time.perf_counter() - t0
+    params = {"method": "paper", "epsilon": eps, "threshold": thr, "num_tests": t, "angle_increment": inc,
+              "seed": seed, "device": str(pts.device), "continuous_axes": len(conts)}
+    return SymmetryReport("paper", d, n, params, [r for _, r in results], describe_elements(group, test),
+                          group, timings)

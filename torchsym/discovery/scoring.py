@@ -1,0 +1,88 @@
+"""Scoring candidate families, and reading accepted bands back as candidate elements."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from ..groups import Group
+from ..transforms import describe_matrix
+from .bands import band_centres
+from .candidates import Family
+from .report import FamilyResult
+from .sweep import sweep_hits
+
+__all__ = ["sweep_family", "fixed_family", "representatives", "describe_elements"]
+
+
+def sweep_family(fam: Family, folds, increment, count) -> FamilyResult:
+    """Score a family; ``folds`` is a list of ``(tests, buffer, radius)``, the hits pooled."""
+    hits = torch.cat([sweep_hits(tests @ fam.pre.to(tests.dtype).T, buffer, fam.axis, increment, count, radius)
+                      for tests, buffer, radius in folds])
+    params = torch.arange(count, dtype=torch.float64) * increment
+    conf = hits.double().mean(dim=0).cpu()
+    mats = fam.matrices(params.to(fam.pre.device)).cpu()
+    return FamilyResult(fam.name, fam.kind, params, mats, conf, torch.zeros(count, dtype=torch.bool),
+                        fam.describe(params.to(fam.pre.device)))
+
+
+def fixed_family(name, kind, mats, conf, describe):
+    params = torch.zeros(mats.shape[0], dtype=torch.float64)
+    return FamilyResult(name, kind, params, mats.cpu(), conf.double().cpu(),
+                        torch.zeros(mats.shape[0], dtype=torch.bool), describe)
+
+
+def representatives(families: list[tuple[Family, FamilyResult]], max_gap: int = 0):
+    """Band centres of every family -> candidate matrices, and the continuous rotation axis."""
+    reps, conts = [], []
+    for fam, res in families:
+        if fam is None:  # fixed candidates: each accepted one is its own representative
+            for i in res.accepted.nonzero().flatten().tolist():
+                reps.append((res.matrices[i], float(res.confidence[i]), 0.0))
+            continue
+        centres, widths, full = band_centres(res.accepted, res.params, max_gap)
+        if full:
+            if fam.kind == "rotation":
+                conts.append((float(res.confidence.mean()), fam.axis if fam.axis is not None else True))
+            centres, widths = [0.0, math.pi / 2], [0.0, 0.0]
+        for c, w in zip(centres, widths):
+            if fam.kind == "rotation" and (min(c, 2 * math.pi - c) < 1e-9 or _in_identity_band(res, c)):
+                continue  # the identity's band
+            m = fam.matrices(torch.tensor([c], dtype=torch.float64, device=fam.pre.device))[0].cpu()
+            k = int(torch.argmin(torch.abs(torch.remainder(res.params - c + math.pi, 2 * math.pi) - math.pi)))
+            reps.append((m, float(res.confidence[k]), w / 2))
+    # several fully accepted axes would mean SO(3), which Group cannot hold yet: keep the most
+    # confident axis (the report's params say how many there were)
+    conts.sort(key=lambda t: -t[0])
+    return reps, conts
+
+
+def _in_identity_band(res: FamilyResult, centre: float) -> bool:
+    """Whether ``centre`` lies in the accepted run of grid angles around angle 0."""
+    acc = res.accepted.tolist()
+    if not acc[0]:
+        return False
+    n = len(acc)
+    right = next((i for i in range(n) if not acc[i]), n)
+    left = next((i for i in range(n) if not acc[(n - i) % n]), n)
+    step = 2 * math.pi / n
+    c = centre if centre <= math.pi else centre - 2 * math.pi
+    return -left * step - 1e-12 <= c <= right * step + 1e-12
+
+
+def describe_elements(group: Group, test) -> list[dict]:
+    out = []
+    if not group.is_finite:
+        out.append({"kind": "rotation", "axis": None if group.axis is None else group.axis.tolist(),
+                    "angle": 0.0, "confidence": None, "matrix": torch.eye(group.dim).tolist(),
+                    "continuous": True})
+        els = group.discretize(1).elements
+    else:
+        els = group.elements
+    if els.shape[0] > 1:
+        conf = test(els[1:])
+        for m, c in zip(els[1:], conf.tolist()):
+            d = describe_matrix(m)
+            out.append({**d, "confidence": c, "matrix": m.tolist()})
+    return out

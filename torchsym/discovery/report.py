@@ -12,6 +12,7 @@ from pathlib import Path
 import torch
 
 from ..groups import Group
+from .bands import circular_runs
 
 __all__ = ["Candidate", "FamilyResult", "SymmetryReport"]
 
@@ -189,8 +190,12 @@ class SymmetryReport:
             if n_acc == acc.numel() and n_acc > 1:
                 angles = "all"
             elif n_acc:
-                degs = [math.degrees(float(d["angle"])) for d, a in zip(fam.describe, acc.tolist()) if a]
-                angles = ", ".join(f"{x:.0f}" for x in degs[:8]) + (" ..." if len(degs) > 8 else "")
+                degs = [math.degrees(float(d["angle"])) for d in fam.describe]
+                parts = []
+                for start, length in circular_runs(acc):
+                    a, b = degs[start], degs[(start + length - 1) % len(degs)]
+                    parts.append(f"{a:.0f}" if length == 1 else f"{a:.0f} to {b:.0f}")
+                angles = ", ".join(parts[:6]) + (" ..." if len(parts) > 6 else "")
             lines.append(f"  {fam.name:<40} {acc.numel():>6} {n_acc:>8}  {float(fam.confidence.max()):8.3f}  {angles}")
         lines.append(f"  group: {self.group.name} (order {self.group.order})")
         shown = self.elements[:12]

@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-EXTRAS := dev,plot
+EXTRAS := dev,plot,escnn
 
 .PHONY: run test bench venv clean
 

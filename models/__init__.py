@@ -1,4 +1,12 @@
-"""Reference RL networks built from torchsym (EquivariantQNetwork, EquivariantCritic, ...).
+"""Reference RL networks built from torchsym, importable as ``torchsym.models``.
 
-Reserved for the layer-library issue; importable as ``torchsym.models`` once it lands.
+* ``networks.py``: :class:`EquivariantQNetwork` (discrete actions, permuted Q-values),
+  :class:`EquivariantCritic` (invariant Q(s, a)), :class:`EquivariantActor` (equivariant mean,
+  invariant log-std).
+
+This folder is mapped to the package ``torchsym.models`` in ``pyproject.toml``.
 """
+
+from torchsym.models.networks import EquivariantActor, EquivariantCritic, EquivariantQNetwork
+
+__all__ = ["EquivariantActor", "EquivariantCritic", "EquivariantQNetwork"]

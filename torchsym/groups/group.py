@@ -943,3 +943,17 @@ class Group:
             return cls.from_dict(data)
         except (ValueError, TypeError) as exc:
             raise ValueError(f"{path} is not a valid group file: {exc}") from None
+
+    # --------------------------------------------------------------- interop
+
+    def to_escnn(self, maximum_frequency: int = 3):
+        """``(escnn_group, element_map)``: the matching escnn group and the map of elements.
+
+        2-D ``Cn``, ``Dn``, ``SO(2)``, ``O(2)`` and 3-D ``O``, ``Oh``, ``I``, ``Ih``;
+        ``element_map[i]`` is the escnn element of ``elements[i]`` and ``element_map(matrix)``
+        that of any element. Needs the optional extra: ``pip install 'torchsym[escnn]'``.
+        See :func:`torchsym.groups.escnn_interop.to_escnn`.
+        """
+        from torchsym.groups.escnn_interop import to_escnn  # noqa: PLC0415 - escnn is optional
+
+        return to_escnn(self, maximum_frequency)

@@ -8,7 +8,10 @@ hidden layers of regular channels (widths rounded up to a multiple of |G|); batc
 on the CPU. Measured: forward in train mode, forward in eval mode (under torch.no_grad), one
 training step (forward, MSE loss, backward, Adam step), parameter counts, and the construction
 time of an EquivariantLinear with 32 regular channels of Oh in and out (basis cache cleared).
-Each figure is the median of several runs; ratios are equivariant / plain in this process.
+Then the hidden block alone (32 regular channels in and out, Linear -> ReLU -> Linear) for
+torchsym, escnn (``nn.Linear`` on ``gspaces.no_base_space``, the group from ``Group.to_escnn``,
+inputs wrapped as a GeometricTensor each call, as a user would) and plain torch.
+Each figure is the median of several runs; ratios are against plain torch in this process.
 """
 
 from __future__ import annotations
@@ -116,6 +119,49 @@ def main() -> None:
     equivariant_basis(reg, reg, method="reynolds")
     print(f"same 48 x 48 block by the generic Reynolds solver: "
           f"{(time.perf_counter() - t0) * 1e3:.1f} ms")
+    hidden_blocks(iters, runs)
+
+
+class _EscnnBlock(nn.Module):
+    """Linear -> ReLU -> Linear on regular fields, with tensors in and out."""
+
+    def __init__(self, group: Group, channels: int):
+        super().__init__()
+        from escnn import gspaces
+        from escnn import nn as enn
+
+        G, _ = group.to_escnn()
+        self.ftype = enn.FieldType(gspaces.no_base_space(G), [G.regular_representation] * channels)
+        self.net = enn.SequentialModule(enn.Linear(self.ftype, self.ftype), enn.ReLU(self.ftype),
+                                        enn.Linear(self.ftype, self.ftype))
+        self._wrap = enn.GeometricTensor
+
+    def forward(self, x):
+        return self.net(self._wrap(x, self.ftype)).tensor
+
+
+def hidden_blocks(iters: int, runs: int) -> None:
+    print("\nhidden block, 32 regular channels in and out (Linear -> ReLU -> Linear), batch 256")
+    header = f"{'group':<6}{'':>14}{'torchsym':>12}{'escnn':>12}{'plain':>12}{'ts/plain':>10}{'escnn/plain':>13}"
+    print(header)
+    print("-" * len(header))
+    for gname, group in (("D4", Group.dihedral(4)), ("Oh", octahedral_full())):
+        reg = reps.regular(group)
+        width = 32 * group.order
+        ours = nn.Sequential(EquivariantLinear(group, (reg, 32), (reg, 32)), nn.ReLU(),
+                             EquivariantLinear(group, (reg, 32), (reg, 32)))
+        plain = nn.Sequential(nn.Linear(width, width), nn.ReLU(), nn.Linear(width, width))
+        try:
+            theirs = _EscnnBlock(group, 32)
+        except ImportError as exc:
+            print(f"escnn unavailable: {exc}")
+            return
+        x, y = torch.randn(256, width), torch.randn(256, width)
+        res = [bench(m, x, y, iters, runs) for m in (ours, theirs, plain)]
+        for key in ("forward_train", "forward_eval", "train_step"):
+            t, e, p = (r[key] for r in res)
+            print(f"{gname:<6}{key:>14}{t * 1e3:>9.3f} ms{e * 1e3:>9.3f} ms{p * 1e3:>9.3f} ms"
+                  f"{t / p:>9.2f}x{e / p:>12.2f}x")
 
 
 if __name__ == "__main__":

@@ -19,6 +19,7 @@ def test_discover_demo_writes_report_and_group(tmp_path, capsys):
     report = json.loads((out / "report.json").read_text())
     group = json.loads((out / "group.json").read_text())
     assert report["group"] == group and report["method"] == "calibrated"
+    assert (out / "report.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def test_discover_points_file_paper_method(tmp_path, capsys):

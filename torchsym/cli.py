@@ -52,7 +52,8 @@ def _discover(args) -> int:
         out.mkdir(parents=True, exist_ok=True)
         report.save(out / "report.json")
         report.group.save(out / "group.json")
-        print(f"wrote {out / 'report.json'} and {out / 'group.json'}")
+        report.plot(out / "report.png")
+        print(f"wrote {out / 'report.json'}, {out / 'group.json'} and {out / 'report.png'}")
     return 0
 
 
@@ -75,7 +76,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--num-tests", type=int, default=None, help="test points per candidate")
     d.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     d.add_argument("--device", default=None, help="torch device, e.g. cpu or cuda")
-    d.add_argument("--out", default=None, help="folder to write report.json and group.json into")
+    d.add_argument("--out", default=None, help="folder to write report.json, group.json and report.png into")
     d.add_argument("--force", action="store_true", help="allow writing into a non-empty --out folder")
     d.set_defaults(func=_discover)
     return ap

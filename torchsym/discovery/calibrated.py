@@ -12,7 +12,7 @@ from .assemble import assemble_group
 from .calibration import KNN, Calibration, calibrate, decision_threshold
 from .candidates import Family, grid_count, planar_families, spatial_families, symmetry_axis
 from .report import FamilyResult, SymmetryReport
-from .scoring import describe_elements, representatives, sweep_family
+from .scoring import describe_elements, point_sample, representatives, sweep_family
 from .soft import refine, soft_confidence
 
 __all__ = ["calibrated_discover"]
@@ -103,7 +103,7 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> S
               "reference_points": int(cal.folds[0].reference.shape[0]), "angle_increment": step, "snap_atol": atol,
               "seed": seed, "device": str(pts.device), "epsilon": epsilon}
     return SymmetryReport("calibrated", d, n, params, [r for _, r in results],
-                          describe_elements(group, test), group, timings)
+                          describe_elements(group, test), group, timings, point_sample(pts, gen))
 
 
 def _rotation_score(axis: torch.Tensor, sub, step: float, count: int) -> float:

@@ -12,7 +12,7 @@ from .candidates import Family, grid_count
 from .grid import BallGrid
 from .membership import scaled_nn_distance
 from .report import SymmetryReport
-from .scoring import describe_elements, fixed_family, representatives, sweep_family
+from .scoring import describe_elements, fixed_family, point_sample, representatives, sweep_family
 
 __all__ = ["PAPER_DEFAULTS", "paper_discover"]
 
@@ -77,4 +77,4 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
     params = {"method": "paper", "epsilon": eps, "threshold": thr, "num_tests": t, "angle_increment": inc,
               "seed": seed, "device": str(pts.device), "continuous_axes": len(conts)}
     return SymmetryReport("paper", d, n, params, [r for _, r in results], describe_elements(group, test),
-                          group, timings)
+                          group, timings, point_sample(pts, gen))

@@ -89,6 +89,7 @@ class SymmetryReport:
         elements: the refined accepted elements, as dicts (kind, axis, angle, confidence, matrix).
         group: the exact :class:`~torchsym.Group` the accepted elements generate.
         timings: seconds per stage.
+        points: up to 2000 of the buffer's points, for the figures (:meth:`plot`).
     """
 
     method: str
@@ -99,6 +100,7 @@ class SymmetryReport:
     elements: list[dict]
     group: Group
     timings: dict
+    points: torch.Tensor | None = None
 
     @property
     def candidates(self) -> list[Candidate]:
@@ -122,6 +124,7 @@ class SymmetryReport:
             "elements": [{**e, "matrix": torch.as_tensor(e["matrix"]).tolist()} for e in self.elements],
             "group": self.group.to_dict(),
             "timings": self.timings,
+            "points": None if self.points is None else self.points.tolist(),
         }
 
     @classmethod
@@ -138,6 +141,7 @@ class SymmetryReport:
                 elements=list(d["elements"]),
                 group=Group.from_dict(d["group"]),
                 timings=dict(d["timings"]),
+                points=None if d.get("points") is None else torch.tensor(d["points"], dtype=torch.float32),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"corrupt symmetry report: {exc!r}") from exc
@@ -170,6 +174,12 @@ class SymmetryReport:
             return cls.from_dict(data)
         except ValueError as exc:
             raise ValueError(f"{path}: {exc}") from exc
+
+    def plot(self, path, *, dpi: int = 110):
+        """Draw the report like the paper's Figs. 2-5 into a PNG file (see :mod:`torchsym.plotting`)."""
+        from ..plotting import plot_report
+
+        return plot_report(self, path, dpi=dpi)
 
     # --- display ---------------------------------------------------------------------------
     def __str__(self) -> str:

@@ -13,7 +13,16 @@ from .candidates import Family
 from .report import FamilyResult
 from .sweep import sweep_hits
 
-__all__ = ["sweep_family", "fixed_family", "representatives", "describe_elements"]
+__all__ = ["sweep_family", "fixed_family", "representatives", "describe_elements", "point_sample"]
+
+_SAMPLE = 2000  # buffer points a report keeps for its figures
+
+
+def point_sample(points: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+    """Up to 2000 buffer points (float32, CPU), kept in the report for :meth:`SymmetryReport.plot`."""
+    if points.shape[0] > _SAMPLE:
+        points = points[torch.randperm(points.shape[0], generator=generator)[:_SAMPLE].to(points.device)]
+    return points.detach().float().cpu()
 
 
 def sweep_family(fam: Family, folds, increment, count) -> FamilyResult:

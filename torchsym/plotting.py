@@ -1,0 +1,145 @@
+"""Figures of a :class:`~torchsym.discovery.report.SymmetryReport`, like the paper's Figs. 2-5.
+
+One PNG with three kinds of panel:
+
+* the buffer (a sample of its points) with the mirror lines (2-D) or planes (3-D) found;
+* a circle per rotation family with a mark at every tested angle, green where the candidate was
+  accepted and red where it was not (the paper's Figs. 2, 3 and 5);
+* the confidence of every family against its angle, with the acceptance threshold.
+
+matplotlib is an optional dependency (``pip install 'torchsym[plot]'``); figures are drawn with
+the Agg backend, so no display is needed.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import torch
+
+__all__ = ["plot_report"]
+
+_GREEN, _RED, _BLUE = "#2ca02c", "#d62728", "#1f77b4"
+
+
+def _pyplot():
+    try:
+        import matplotlib
+    except ImportError as exc:  # pragma: no cover - matplotlib is installed with the plot extra
+        raise ImportError("plotting needs matplotlib: pip install 'torchsym[plot]'") from exc
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _mirrors(report) -> list[list[float]]:
+    """Unit normals of the mirrors in the group found (its reflections)."""
+    return [e["axis"] for e in report.elements if e.get("kind") == "reflection" and e.get("axis") is not None]
+
+
+def _threshold(report) -> float:
+    return float(report.params.get("threshold", 0.5))
+
+
+def _circle(ax, fam, title: str) -> None:
+    t = torch.linspace(0, 2 * math.pi, 200)
+    ax.plot(torch.cos(t), torch.sin(t), color="0.8", lw=1)
+    ang = fam.params.double()  # mirror families: the sweep angle, twice the line angle
+    acc = fam.accepted
+    step = max(1, ang.numel() // 180)  # about the paper's 2-degree spacing of marks
+    ang, acc = ang[::step], acc[::step]
+    ax.scatter(torch.cos(ang[~acc]), torch.sin(ang[~acc]), s=9, color=_RED, label="rejected")
+    ax.scatter(torch.cos(ang[acc]), torch.sin(ang[acc]), s=9, color=_GREEN, label="accepted")
+    ax.set_aspect("equal")
+    ax.set_xlim(-1.3, 1.3)
+    ax.set_ylim(-1.3, 1.3)
+    ax.set_xticks([])
+    ax.set_yticks([])
+    ax.set_title(title, fontsize=8)
+
+
+def _buffer_2d(ax, report) -> None:
+    pts = report.points
+    if pts is not None:
+        ax.scatter(pts[:, 0], pts[:, 1], s=2, color=_BLUE, alpha=0.5)
+        span = float(pts.abs().max()) * 1.15 or 1.0
+    else:
+        span = 1.0
+    full = not report.group.is_finite and any(e.get("kind") == "reflection" for e in report.elements)
+    normals = _mirrors(report)
+    if full:  # O(2): every line through the origin is a mirror; draw a few
+        normals = [[math.cos(a), math.sin(a)] for a in torch.linspace(0, math.pi, 9)[:-1].tolist()]
+    for n in normals:
+        d = (-n[1], n[0])
+        ax.plot([-span * d[0], span * d[0]], [-span * d[1], span * d[1]], color=_GREEN, lw=1.5)
+    ax.plot([0], [0], "k+")
+    ax.set_aspect("equal")
+    ax.set_xlim(-span, span)
+    ax.set_ylim(-span, span)
+    ax.set_title(f"buffer and mirror lines: group {report.group.name}", fontsize=9)
+
+
+def _buffer_3d(ax, report) -> None:
+    pts = report.points
+    span = 1.0
+    if pts is not None:
+        ax.scatter(pts[:, 0], pts[:, 1], pts[:, 2], s=1, color=_BLUE, alpha=0.4)
+        span = float(pts.abs().max()) * 1.1 or 1.0
+    grid = torch.linspace(-span, span, 2)
+    for n in _mirrors(report)[:9]:
+        n = torch.tensor(n, dtype=torch.float64)
+        a = torch.linalg.cross(n, torch.eye(3, dtype=torch.float64)[int(torch.argmin(n.abs()))])
+        a = a / a.norm()
+        b = torch.linalg.cross(n, a)
+        u, v = torch.meshgrid(grid, grid, indexing="ij")
+        plane = u[..., None] * a + v[..., None] * b
+        ax.plot_surface(plane[..., 0].numpy(), plane[..., 1].numpy(), plane[..., 2].numpy(), color=_GREEN,
+                        alpha=0.25)
+    ax.set_title(f"buffer and mirror planes: group {report.group.name}", fontsize=9)
+
+
+def plot_report(report, path, *, dpi: int = 110) -> Path:
+    """Write the report's figure to ``path`` (PNG), atomically; returns the path."""
+    plt = _pyplot()
+    path = Path(path)
+    if path.suffix.lower() != ".png":
+        raise ValueError(f"path must end in .png, got {str(path)!r}")
+    rotations = [f for f in report.families if f.kind in ("rotation", "reflection") and f.params.numel() > 1]
+    circles = rotations[:6]
+    ncols = 2 + len(circles)
+    fig = plt.figure(figsize=(3.2 * ncols, 3.4))
+    if report.dim == 3:
+        _buffer_3d(fig.add_subplot(1, ncols, 1, projection="3d"), report)
+    else:
+        _buffer_2d(fig.add_subplot(1, ncols, 1), report)
+    for i, fam in enumerate(circles):
+        _circle(fig.add_subplot(1, ncols, 2 + i), fam, fam.name)
+    ax = fig.add_subplot(1, ncols, ncols)
+    for fam in report.families:
+        if fam.params.numel() > 1:
+            ax.plot(torch.rad2deg(fam.params), fam.confidence, lw=1, label=fam.name)
+        else:
+            ax.scatter([0.0], fam.confidence, s=14, label=fam.name)
+    ax.axhline(_threshold(report), color="k", ls="--", lw=1, label="threshold")
+    ax.set_xlabel("angle (deg)")
+    ax.set_ylabel("confidence")
+    ax.set_ylim(-0.02, 1.02)
+    ax.legend(fontsize=5, loc="lower right")
+    ax.set_title(f"confidence ({report.method})", fontsize=9)
+    fig.tight_layout()
+    fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=".tmp-", suffix=".png")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=dpi)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    finally:
+        plt.close(fig)
+    return path

@@ -75,11 +75,14 @@ class Calibration:
         return Calibration(folds, 1.0, base, decision_threshold(base, q.numel()))
 
 
-def decision_threshold(baseline: float, num_tests: int, z: float = Z, baseline_tests: int | None = None) -> float:
-    """Accept iff confidence >= this: ``1 - (m0 + max(m0 / 2, z * sigma))``."""
+def decision_threshold(baseline: float, num_tests: int, z: float = Z) -> float:
+    """Accept iff confidence >= this: ``1 - (m0 + max(m0 / 2, z * sigma))``.
+
+    ``sigma`` is the standard error of the difference of two miss rates, the candidate's and the
+    identity's baseline, each measured on ``num_tests`` points.
+    """
     m0 = max(1.0 - baseline, 0.5 / num_tests)
-    nb = baseline_tests or num_tests
-    sigma = math.sqrt(m0 * (1 - m0) * (1 / num_tests + 1 / nb))
+    sigma = math.sqrt(2 * m0 * (1 - m0) / num_tests)
     return 1.0 - (m0 + max(0.5 * m0, z * sigma))
 
 

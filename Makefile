@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-EXTRAS := dev,plot,escnn
+EXTRAS := dev,plot,escnn,envs
 
 .PHONY: run test bench venv clean
 

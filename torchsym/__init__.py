@@ -9,6 +9,8 @@ from .discovery import Candidate, SymmetryReport, discover, soft_confidence
 from .groups import Group
 from .nn import EquivariantLinear, EquivariantMLP, check_equivariance
 
+# torchsym.envs imports gymnasium / mujoco lazily, inside the functions that need them
+
 __version__ = "0.1.0"
 
 __all__ = [

@@ -31,13 +31,17 @@ def _validate(method, epsilon, threshold, num_tests, angle_increment, seed):
 
 def discover(points, *, method: str = "calibrated", epsilon: float | None = None,
              threshold: float | None = None, num_tests: int | None = None,
-             angle_increment: float = 0.034, seed: int = 0, device=None) -> SymmetryReport:
+             angle_increment: float = 0.034, seed: int = 0, device=None, buffer_size: int | None = None,
+             source: str = "explore", progress: bool = True) -> SymmetryReport:
     """Find the rotations and reflections (about the origin) that map a point buffer into itself.
 
     Args:
         points: ``(N, d)`` tensor or array, ``d`` = 2 or 3: the buffer (e.g. end-effector
             positions an agent visited). The transformations fix the origin: centre the buffer
-            first if its symmetry centre is elsewhere.
+            first if its symmetry centre is elsewhere. Or a gymnasium env id with a registered
+            end-effector abstraction (``"Reacher-v5"``, ``"InvertedPendulum-v5"``,
+            ``"FetchPush-v4"``, or one of yours: :func:`torchsym.envs.register_effector`): the
+            buffer is then collected by the paper's exploration actor.
         method: ``"calibrated"`` (default, no parameter to tune) or ``"paper"`` (the paper's
             algorithm exactly: rotations at multiples of ``angle_increment`` about each
             coordinate axis and reflections over each coordinate axis/plane; confidence = the
@@ -53,14 +57,32 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
             buffer's resolution asks for it).
         seed: seed of every random draw: the same seed gives the same report.
         device: where to compute (default: the tensor's own device, else CPU).
+        buffer_size: with an env id, the number of buffer points to collect (default 1000).
+        source: with an env id, ``"explore"`` (the exploration actor; the only source so far).
+        progress: with an env id, show a progress bar while collecting.
 
     Returns:
         A :class:`SymmetryReport`; ``report.group`` is the exact group found.
     """
     epsilon, threshold, num_tests, inc = _validate(method, epsilon, threshold, num_tests, angle_increment, seed)
+    if isinstance(points, str):
+        points = _collect(points, buffer_size, source, seed, progress)
+    elif buffer_size is not None:
+        raise ValueError("buffer_size applies to an env id, not to a given point buffer")
     dev = resolve_device(device, points.device if isinstance(points, torch.Tensor) else None)
     pts = as_points(points, device=dev)
     gen = torch.Generator().manual_seed(seed)  # every random draw goes through it
     if method == "paper":
         return paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed)
     return calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed)
+
+
+def _collect(env_id: str, buffer_size, source: str, seed: int, progress: bool):
+    buffer_size = check_int(buffer_size, "buffer_size", minimum=4)
+    if source != "explore":
+        raise ValueError(f"source must be 'explore' (kinematic sampling is not built yet), got {source!r}")
+    try:
+        from ..envs import collect
+    except ImportError as exc:
+        raise ImportError("discover(env_id) needs the environments: pip install 'torchsym[envs]'") from exc
+    return collect(env_id, 1000 if buffer_size is None else buffer_size, seed=seed, progress=progress)

@@ -1,0 +1,46 @@
+"""Environments feed discovery: the exploration actor, end-effector abstractions, the buffer.
+
+``collect("Reacher-v5", 1000)`` runs the paper's exploration actor (Sec. III-A) and returns a
+``(1000, 2)`` buffer of fingertip positions, subsampled for wide coverage; pass it to
+:func:`torchsym.discover`. gymnasium, mujoco and gymnasium-robotics are imported only when an
+environment is made (``pip install 'torchsym[envs]'``).
+"""
+
+from .buffer import (
+    Coverage,
+    coverage,
+    coverage_subsample,
+    farthest_point_subsample,
+    voxel_downsample,
+)
+from .effectors import (
+    Effector,
+    FetchGripperFromReset,
+    FunctionEffector,
+    InvertedPendulumEffector,
+    ReacherFingertip,
+    get_effector,
+    register_effector,
+    registered_effectors,
+)
+from .explore import ExplorationActor, collect, make_env, wrap_effector
+
+__all__ = [
+    "collect",
+    "ExplorationActor",
+    "make_env",
+    "wrap_effector",
+    "Effector",
+    "FunctionEffector",
+    "InvertedPendulumEffector",
+    "ReacherFingertip",
+    "FetchGripperFromReset",
+    "register_effector",
+    "get_effector",
+    "registered_effectors",
+    "coverage",
+    "Coverage",
+    "coverage_subsample",
+    "farthest_point_subsample",
+    "voxel_downsample",
+]

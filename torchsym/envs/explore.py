@@ -1,0 +1,303 @@
+"""The exploration actor (paper Sec. III-A) and :func:`collect`, which fills an effector buffer.
+
+The actor splits each dimension of a Box action space into ``steps`` values from low to high and
+enumerates their combinations in nested-loop order (the first dimension is the outer loop, as in
+``itertools.product``). After every reset it takes the next combination (cycling); on every other
+step it takes a uniformly random one of the combinations.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import warnings
+
+import numpy as np
+import torch
+
+from .buffer import coverage_subsample
+from .effectors import _as_effector, get_effector
+
+__all__ = ["ExplorationActor", "collect", "make_env", "wrap_effector"]
+
+_EXTRA_HINT = "install the environment extra: pip install 'torchsym[envs]'"
+
+
+def _gym():
+    try:
+        import gymnasium
+    except ImportError as exc:  # pragma: no cover - depends on the install
+        raise ImportError(f"torchsym.envs needs gymnasium and mujoco: {_EXTRA_HINT}") from exc
+    return gymnasium
+
+
+class ExplorationActor:
+    """The paper's exploration actor over a Box action space.
+
+    Args:
+        action_space: a ``gymnasium.spaces.Box`` with finite bounds.
+        steps: values per action dimension (>= 2: low and high are always included).
+        seed: seed of the numpy Generator that draws the random steps.
+        env_id: name used in error messages.
+
+    Attributes:
+        grid: ``(steps ** n, n)`` array of the combinations, nested-loop order.
+
+    Example:
+        >>> import gymnasium as gym
+        >>> actor = ExplorationActor(gym.spaces.Box(-1.0, 1.0, (2,)), steps=3)
+        >>> actor.grid[:4].tolist()
+        [[-1.0, -1.0], [-1.0, 0.0], [-1.0, 1.0], [0.0, -1.0]]
+    """
+
+    def __init__(self, action_space, steps: int = 5, *, seed: int = 0, env_id: str | None = None):
+        gym = _gym()
+        name = env_id or "the environment"
+        if not isinstance(action_space, gym.spaces.Box):
+            raise TypeError(
+                f"the exploration actor needs a Box action space; {name} has "
+                f"{action_space!r} ({type(action_space).__name__})"
+            )
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 2:
+            raise ValueError(f"steps must be an int >= 2, got {steps!r}")
+        low = np.asarray(action_space.low, dtype=np.float64).reshape(-1)
+        high = np.asarray(action_space.high, dtype=np.float64).reshape(-1)
+        if not (np.isfinite(low).all() and np.isfinite(high).all()):
+            raise ValueError(f"the exploration actor needs finite action bounds; {name} has "
+                             f"low={low.tolist()}, high={high.tolist()}")
+        n = low.size
+        if steps ** n > 10_000_000:
+            raise ValueError(f"steps={steps} over {n} action dimensions gives {steps ** n} "
+                             "combinations; use fewer steps")
+        axes = [np.linspace(low[i], high[i], steps) for i in range(n)]
+        mesh = np.meshgrid(*axes, indexing="ij")  # "ij" + C-order ravel = itertools.product order
+        self.grid = np.stack([m.reshape(-1) for m in mesh], axis=1).astype(action_space.dtype)
+        self.shape = action_space.shape
+        self.steps = steps
+        self.rng = np.random.default_rng(seed)
+        self.cursor = 0
+
+    @property
+    def num_combinations(self) -> int:
+        return self.grid.shape[0]
+
+    def reset_action(self) -> np.ndarray:
+        """The next combination in nested-loop order (cycling), for the step after a reset."""
+        a = self.grid[self.cursor % self.num_combinations]
+        self.cursor += 1
+        return a.reshape(self.shape).copy()
+
+    def random_action(self) -> np.ndarray:
+        """A uniformly random combination, for a step not right after a reset."""
+        return self.grid[self.rng.integers(self.num_combinations)].reshape(self.shape).copy()
+
+    def act(self, after_reset: bool) -> np.ndarray:
+        return self.reset_action() if after_reset else self.random_action()
+
+    def act_batch(self, after_reset: np.ndarray) -> np.ndarray:
+        """Actions for a vector env: sub-envs that were just reset take the next combinations
+        (in sub-env index order), the others random ones."""
+        return np.stack([self.act(bool(r)) for r in after_reset])
+
+
+_WRAPPER = None
+
+
+def wrap_effector(env, effector):
+    """``env`` wrapped so that ``info["effector_point"]`` holds the effector point, ``(d,)``
+    float64, after the reset and after every step.
+
+    The point is computed where the env lives: inside the worker process of an
+    ``AsyncVectorEnv``, whose ``info`` then stacks it to ``(num_envs, d)``.
+    """
+    global _WRAPPER
+    if _WRAPPER is None:
+        gym = _gym()
+
+        class EffectorWrapper(gym.Wrapper):
+            def __init__(self, env, effector):
+                super().__init__(env)
+                self.effector = effector
+
+            def reset(self, **kwargs):
+                obs, info = self.env.reset(**kwargs)
+                self.effector.reset(self.env, obs)
+                return obs, {**info, "effector_point": self._point(obs)}
+
+            def step(self, action):
+                obs, reward, terminated, truncated, info = self.env.step(action)
+                info = {**info, "effector_point": self._point(obs)}
+                return obs, reward, terminated, truncated, info
+
+            def _point(self, obs):
+                return np.asarray(self.effector.point(self.env, obs), dtype=np.float64).reshape(-1)
+
+        _WRAPPER = EffectorWrapper
+    return _WRAPPER(env, effector)
+
+
+def make_env(env_id: str, **kwargs):
+    """``gymnasium.make(env_id)``, registering gymnasium-robotics first for its ids (Fetch...)."""
+    gym = _gym()
+    if env_id not in gym.registry:
+        try:
+            import gymnasium_robotics
+        except ImportError:
+            gymnasium_robotics = None
+        if gymnasium_robotics is not None:
+            gym.register_envs(gymnasium_robotics)
+        elif env_id.startswith(("Fetch", "HandManipulate", "Adroit", "PointMaze", "AntMaze")):
+            raise ImportError(f"{env_id} lives in gymnasium-robotics: {_EXTRA_HINT}")
+    return gym.make(env_id, **kwargs)
+
+
+def _check_args(env_id, buffer_size, steps, seed, num_envs, max_steps, oversample):
+    if not isinstance(env_id, str):
+        raise TypeError(f"env_id must be a gymnasium id string, got {type(env_id).__name__}")
+    for name, value, minimum in (("buffer_size", buffer_size, 1), ("steps", steps, 2),
+                                 ("seed", seed, 0), ("num_envs", num_envs, 1)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+            raise ValueError(f"{name} must be an int >= {minimum}, got {value!r}")
+    if max_steps is not None and (isinstance(max_steps, bool) or not isinstance(max_steps, int)
+                                  or max_steps < 1):
+        raise ValueError(f"max_steps must be None or an int >= 1, got {max_steps!r}")
+    if not (isinstance(oversample, (int, float)) and oversample >= 1 and math.isfinite(oversample)):
+        raise ValueError(f"oversample must be a number >= 1, got {oversample!r}")
+
+
+def collect(env_id: str, buffer_size: int, *, steps: int = 5, seed: int = 0, num_envs: int = 1,
+            progress: bool = True, max_steps: int | None = None, oversample: float = 3.0,
+            effector=None, env_kwargs: dict | None = None) -> torch.Tensor:
+    """Run the exploration actor on ``env_id`` and return a buffer of end-effector points.
+
+    The actor (:class:`ExplorationActor`) records the effector point at the reset and after
+    every step, except the final state of a *terminated* episode (the env declared it outside the
+    valid set: e.g. InvertedPendulum's pole past 0.2 rad); the final state of a *truncated*
+    episode (time limit) is kept. After either, the env is reset and the next grid combination is
+    taken. ``ceil(oversample * buffer_size)`` raw points are gathered and
+    :func:`~torchsym.envs.buffer.coverage_subsample` keeps ``buffer_size`` of them with wide
+    coverage (farthest-point sampling after de-duplication): the raw stream is dense near the
+    reset pose, and a buffer spread evenly over the visited region is what the membership test
+    needs (Sec. III-A: "a well crafted subset ... with wide coverage").
+
+    Args:
+        env_id: gymnasium id with a registered effector (see
+            :func:`~torchsym.envs.registered_effectors`), e.g. ``"Reacher-v5"``.
+        buffer_size: points in the returned buffer.
+        steps: grid values per action dimension.
+        seed: seeds the env resets and the actor: the same seed gives the same buffer.
+        num_envs: > 1 runs that many envs in worker processes (``gymnasium.vector.
+            AsyncVectorEnv``); one actor serves all sub-envs (a reset anywhere takes the next
+            combination, in sub-env order). The buffer depends on ``num_envs``.
+        progress: show a tqdm bar over the raw points.
+        max_steps: stop after this many env steps (summed over sub-envs) even if fewer raw
+            points were gathered (a warning says so).
+        oversample: raw points gathered per kept point (>= 1; 1 keeps the raw stream).
+        effector: override the registered effector (an object or function, as for
+            :func:`~torchsym.envs.register_effector`).
+        env_kwargs: passed to ``gymnasium.make``.
+
+    Returns:
+        ``(N, d)`` float64 tensor, ``N = buffer_size`` unless ``max_steps`` cut the run short.
+
+    Raises:
+        ValueError: unknown env id (lists the registered ones) or bad arguments.
+        TypeError: the env's action space is not a Box.
+    """
+    _check_args(env_id, buffer_size, steps, seed, num_envs, max_steps, oversample)
+    eff = get_effector(env_id) if effector is None else copy.deepcopy(_as_effector(effector))
+    raw_target = int(math.ceil(oversample * buffer_size))
+    env_kwargs = dict(env_kwargs or {})
+    if num_envs == 1:
+        raw, ran = _collect_single(env_id, eff, raw_target, steps, seed, progress, max_steps,
+                                   env_kwargs)
+    else:
+        raw, ran = _collect_vector(env_id, eff, raw_target, steps, seed, num_envs, progress,
+                                   max_steps, env_kwargs)
+    if not raw:
+        raise RuntimeError(f"{env_id}: no effector point recorded in {ran} steps")
+    points = torch.from_numpy(np.stack(raw[:raw_target]))
+    if points.shape[0] < raw_target:
+        warnings.warn(f"{env_id}: max_steps={max_steps} stopped the collection at "
+                      f"{points.shape[0]} of {raw_target} raw points", RuntimeWarning, stacklevel=2)
+    gen = torch.Generator().manual_seed(seed)
+    return coverage_subsample(points, buffer_size, generator=gen)
+
+
+def _bar(total, progress, env_id):
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, disable=not progress, desc=f"exploring {env_id}", unit="pt",
+                leave=False)
+
+
+def _collect_single(env_id, eff, target, steps, seed, progress, max_steps, env_kwargs):
+    env = wrap_effector(make_env(env_id, **env_kwargs), eff)
+    raw: list[np.ndarray] = []
+    ran = 0
+    try:
+        actor = ExplorationActor(env.action_space, steps, seed=seed, env_id=env_id)
+        env.action_space.seed(seed)
+        _, info = env.reset(seed=seed)
+        raw.append(info["effector_point"])
+        after_reset = True
+        with _bar(target, progress, env_id) as bar:
+            bar.update(1)
+            while len(raw) < target and (max_steps is None or ran < max_steps):
+                _, _, terminated, truncated, info = env.step(actor.act(after_reset))
+                ran += 1
+                after_reset = False
+                if not terminated:
+                    raw.append(info["effector_point"])
+                    bar.update(1)
+                if terminated or truncated:
+                    _, info = env.reset()
+                    raw.append(info["effector_point"])
+                    bar.update(1)
+                    after_reset = True
+    finally:
+        env.close()
+    return raw, ran
+
+
+def _collect_vector(env_id, eff, target, steps, seed, num_envs, progress, max_steps, env_kwargs):
+    gym = _gym()
+
+    def make(i):
+        def thunk():
+            return wrap_effector(make_env(env_id, **env_kwargs), copy.deepcopy(eff))
+        return thunk
+
+    # Check the action space here, in this process, for a clear error before forking workers.
+    probe = make_env(env_id, **env_kwargs)
+    try:
+        actor = ExplorationActor(probe.action_space, steps, seed=seed, env_id=env_id)
+    finally:
+        probe.close()
+    envs = gym.vector.AsyncVectorEnv([make(i) for i in range(num_envs)],
+                                     autoreset_mode=gym.vector.AutoresetMode.NEXT_STEP)
+    raw: list[np.ndarray] = []
+    ran = 0
+    try:
+        _, info = envs.reset(seed=seed)
+        raw.extend(info["effector_point"])
+        after_reset = np.ones(num_envs, dtype=bool)
+        # NEXT_STEP autoreset: the step after a done resets that sub-env (its action is ignored)
+        # and returns the reset observation; the grid action goes to the step after that.
+        resetting = np.zeros(num_envs, dtype=bool)
+        with _bar(target, progress, env_id) as bar:
+            bar.update(num_envs)
+            while len(raw) < target and (max_steps is None or ran < max_steps):
+                actions = actor.act_batch(after_reset & ~resetting)
+                _, _, terminated, truncated, info = envs.step(actions)
+                ran += int((~resetting).sum())
+                pts = info["effector_point"]
+                after_reset = resetting.copy()  # the ones reset by this call act from the grid next
+                keep = resetting | ~terminated
+                for i in np.flatnonzero(keep):
+                    raw.append(pts[i])
+                bar.update(int(keep.sum()))
+                resetting = (terminated | truncated) & ~resetting
+    finally:
+        envs.close()
+    return raw, ran

@@ -22,6 +22,18 @@ def test_discover_demo_writes_report_and_group(tmp_path, capsys):
     assert (out / "report.png").read_bytes()[:4] == b"\x89PNG"
 
 
+def test_discover_env_id(tmp_path, capsys):
+    out = tmp_path / "reacher"
+    assert main(["discover", "Reacher-v5", "--buffer-size", "500", "--quiet", "--out", str(out)]) == 0
+    assert "O(2)" in capsys.readouterr().out
+    assert sorted(p.name for p in out.iterdir()) == ["group.json", "report.json", "report.png"]
+
+
+def test_unknown_env_id_lists_the_registered_ones():
+    with pytest.raises(SystemExit, match="Reacher-v5"):
+        main(["discover", "NoSuchEnv-v0", "--quiet"])
+
+
 def test_discover_points_file_paper_method(tmp_path, capsys):
     path = tmp_path / "pts.npy"
     np.save(path, demo_points("band", 600).numpy())
@@ -52,5 +64,5 @@ def test_bad_arguments_give_clear_errors(tmp_path):
 def test_console_script_help():
     res = subprocess.run([sys.executable, "-m", "torchsym", "discover", "--help"], capture_output=True, text=True,
                          check=True)
-    for opt in ("--method", "--epsilon", "--seed", "--out", "--demo"):
+    for opt in ("--method", "--epsilon", "--seed", "--out", "--demo", "--buffer-size", "--source"):
         assert opt in res.stdout

@@ -26,35 +26,60 @@ def _load_points(path: str):
     raise SystemExit(f"torchsym: error: points file must end in .npy or .pt, got {path}")
 
 
+def _is_points_file(target: str) -> bool:
+    return target.endswith((".npy", ".pt")) or Path(target).exists()
+
+
 def _discover(args) -> int:
     from . import discover
     from .datasets import demo_points
 
-    if args.points is None:
-        pts = demo_points(args.demo, args.buffer_size, seed=args.seed)
-        source = f"built-in demo {args.demo!r} ({args.buffer_size} points)"
-    else:
-        if args.demo != "reacher":
-            raise SystemExit("torchsym: error: give either POINTS or --demo, not both")
-        pts = _load_points(args.points)
-        source = args.points
+    if args.demo is not None and args.target is not None:
+        raise SystemExit("torchsym: error: give either ENV_ID / POINTS or --demo, not both")
     out = Path(args.out) if args.out else None
     if out is not None and out.exists() and any(out.iterdir()) and not args.force:
         raise SystemExit(f"torchsym: error: --out {out} exists and is not empty (use --force to overwrite)")
+    kwargs = dict(method=args.method, epsilon=args.epsilon, threshold=args.threshold, num_tests=args.num_tests,
+                  seed=args.seed, device=args.device)
     try:
-        report = discover(pts, method=args.method, epsilon=args.epsilon, threshold=args.threshold,
-                          num_tests=args.num_tests, seed=args.seed, device=args.device)
-    except (ValueError, TypeError) as exc:
+        if args.demo is not None:
+            n = args.buffer_size or 2000
+            target, source = demo_points(args.demo, n, seed=args.seed), f"built-in demo {args.demo!r} ({n} points)"
+        elif args.target is not None and _is_points_file(args.target):
+            target, source = _load_points(args.target), args.target
+        else:
+            env_id = args.target or "Reacher-v5"
+            n = args.buffer_size or 1000
+            target, source = env_id, f"{env_id}: {n} end-effector points ({args.source})"
+            kwargs.update(buffer_size=n, source=args.source, progress=not args.quiet)
+        report = discover(target, **kwargs)
+    except (ValueError, TypeError, ImportError) as exc:
         raise SystemExit(f"torchsym: error: {exc}")
     print(f"source: {source}")
     print(report)
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        report.save(out / "report.json")
-        report.group.save(out / "group.json")
-        report.plot(out / "report.png")
-        print(f"wrote {out / 'report.json'}, {out / 'group.json'} and {out / 'report.png'}")
+        _write_outputs(report, out)
     return 0
+
+
+def _write_outputs(report, out: Path) -> None:
+    """report.json, group.json and report.png, written into a scratch folder and then moved in,
+    so an interruption leaves either all three or none."""
+    import os
+    import shutil
+    import tempfile
+
+    out.mkdir(parents=True, exist_ok=True)
+    scratch = Path(tempfile.mkdtemp(dir=out, prefix=".tmp-"))
+    try:
+        report.save(scratch / "report.json")
+        report.group.save(scratch / "group.json")
+        report.plot(scratch / "report.png")
+        for name in ("report.json", "group.json", "report.png"):
+            os.replace(scratch / name, out / name)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    print(f"wrote {out / 'report.json'}, {out / 'group.json'} and {out / 'report.png'}")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -63,12 +88,17 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="torchsym", description="Discover symmetries; build equivariant networks.")
     sub = ap.add_subparsers(dest="command", required=True)
     d = sub.add_parser("discover", help="find the rotations and reflections that map a point buffer into itself")
-    d.add_argument("points", nargs="?", default=None,
-                   help="an (N, 2) or (N, 3) array saved as .npy or .pt; default: the built-in demo")
-    d.add_argument("--demo", default="reacher", choices=sorted(DEMOS),
-                   help="built-in point cloud to use when POINTS is not given (default: reacher, the "
-                        "fingertip annulus of a two-link arm)")
-    d.add_argument("--buffer-size", type=int, default=2000, help="points in the demo buffer (default 2000)")
+    d.add_argument("target", nargs="?", default=None, metavar="ENV_ID | POINTS",
+                   help="a gymnasium env id with an end-effector abstraction (Reacher-v5, "
+                        "InvertedPendulum-v5, FetchPush-v4) or an (N, 2) / (N, 3) array saved as .npy "
+                        "or .pt; default: Reacher-v5")
+    d.add_argument("--demo", default=None, choices=sorted(DEMOS),
+                   help="use a built-in point cloud with a known group instead (e.g. square, cube)")
+    d.add_argument("--buffer-size", type=int, default=None,
+                   help="buffer points to collect from the env (default 1000) or to draw for --demo (2000)")
+    d.add_argument("--source", choices=("explore", "kinematics"), default="explore",
+                   help="env buffer from the exploration actor (default) or from kinematic sampling")
+    d.add_argument("--quiet", action="store_true", help="no progress bar while collecting")
     d.add_argument("--method", choices=("calibrated", "paper"), default="calibrated",
                    help="calibrated: no parameter to tune (default); paper: the paper's fixed epsilon and Delta")
     d.add_argument("--epsilon", type=float, default=None, help="tolerance (paper default 0.1)")

@@ -292,7 +292,9 @@ def test_discover_takes_an_env_id():
 
     rep = torchsym.discover("Reacher-v5", buffer_size=600, progress=False)
     assert rep.num_points == 600 and rep.group.name == "O(2)"
-    with pytest.raises(ValueError, match="source must be 'explore'"):
-        torchsym.discover("Reacher-v5", buffer_size=600, source="kinematics")
+    kin = torchsym.discover("Reacher-v5", buffer_size=600, source="kinematics")
+    assert kin.group.name == "O(2)"
+    with pytest.raises(ValueError, match="source must be 'explore' or 'kinematics'"):
+        torchsym.discover("Reacher-v5", buffer_size=600, source="magic")
     with pytest.raises(ValueError, match="buffer_size applies to an env id"):
         torchsym.discover(torch.zeros(10, 2), buffer_size=5)

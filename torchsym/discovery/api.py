@@ -58,7 +58,9 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
         seed: seed of every random draw: the same seed gives the same report.
         device: where to compute (default: the tensor's own device, else CPU).
         buffer_size: with an env id, the number of buffer points to collect (default 1000).
-        source: with an env id, ``"explore"`` (the exploration actor; the only source so far).
+        source: with an env id, ``"explore"`` (the exploration actor) or ``"kinematics"``
+            (joint configurations sampled within their limits, end effector by batched forward
+            kinematics from the env's MJCF: a noise-free buffer of the reachable workspace).
         progress: with an env id, show a progress bar while collecting.
 
     Returns:
@@ -79,10 +81,13 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
 
 def _collect(env_id: str, buffer_size, source: str, seed: int, progress: bool):
     buffer_size = check_int(buffer_size, "buffer_size", minimum=4)
-    if source != "explore":
-        raise ValueError(f"source must be 'explore' (kinematic sampling is not built yet), got {source!r}")
+    if source not in ("explore", "kinematics"):
+        raise ValueError(f"source must be 'explore' or 'kinematics', got {source!r}")
     try:
-        from ..envs import collect
+        from ..envs import collect, sample_kinematics
     except ImportError as exc:
         raise ImportError("discover(env_id) needs the environments: pip install 'torchsym[envs]'") from exc
-    return collect(env_id, 1000 if buffer_size is None else buffer_size, seed=seed, progress=progress)
+    n = 1000 if buffer_size is None else buffer_size
+    if source == "kinematics":
+        return sample_kinematics(env_id, n, seed=seed)
+    return collect(env_id, n, seed=seed, progress=progress)

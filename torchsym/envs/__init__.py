@@ -24,9 +24,11 @@ from .effectors import (
     registered_effectors,
 )
 from .explore import ExplorationActor, collect, make_env, wrap_effector
+from .kinematics import sample_kinematics
 
 __all__ = [
     "collect",
+    "sample_kinematics",
     "ExplorationActor",
     "make_env",
     "wrap_effector",

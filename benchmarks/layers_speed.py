@@ -17,7 +17,6 @@ Each figure is the median of several runs; ratios are against plain torch in thi
 from __future__ import annotations
 
 import argparse
-import math
 import statistics
 import time
 
@@ -27,14 +26,6 @@ from torch import nn
 from torchsym.groups import Group
 from torchsym.groups import representations as reps
 from torchsym.nn import EquivariantLinear, EquivariantMLP, clear_basis_cache
-from torchsym.transforms import rotation_3d
-
-
-def octahedral_full() -> Group:
-    f64 = torch.float64
-    z = rotation_3d(torch.tensor([0, 0, 1.0], dtype=f64), [math.pi / 2])
-    diag = rotation_3d(torch.tensor([1, 1, 1.0], dtype=f64), [2 * math.pi / 3])
-    return Group.from_matrices(torch.cat([z, diag, -torch.eye(3, dtype=f64)[None]]))
 
 
 def plain_like(mlp: EquivariantMLP) -> nn.Sequential:
@@ -87,8 +78,8 @@ def main() -> None:
     print("-" * len(header))
     for gname, group, hidden in (
         ("D4", Group.dihedral(4), (256, 256)),
-        ("Oh", octahedral_full(), (256, 256)),
-        ("Oh", octahedral_full(), (1536, 1536)),
+        ("Oh", Group.octahedral(), (256, 256)),
+        ("Oh", Group.octahedral(), (1536, 1536)),
     ):
         mlp = EquivariantMLP(group, hidden=hidden)
         plain = plain_like(mlp)
@@ -102,7 +93,7 @@ def main() -> None:
                   f"{e[key] / p[key]:>7.2f}x")
         print(f"{case:<26}{'params':>14}{e['params']:>13d}{p['params']:>12d}"
               f"{e['params'] / p['params']:>7.3f}x")
-    group = octahedral_full()
+    group = Group.octahedral()
     reg = reps.regular(group)
     times = []
     for _ in range(3 if args.quick else 5):
@@ -145,7 +136,7 @@ def hidden_blocks(iters: int, runs: int) -> None:
     header = f"{'group':<6}{'':>14}{'torchsym':>12}{'escnn':>12}{'plain':>12}{'ts/plain':>10}{'escnn/plain':>13}"
     print(header)
     print("-" * len(header))
-    for gname, group in (("D4", Group.dihedral(4)), ("Oh", octahedral_full())):
+    for gname, group in (("D4", Group.dihedral(4)), ("Oh", Group.octahedral())):
         reg = reps.regular(group)
         width = 32 * group.order
         ours = nn.Sequential(EquivariantLinear(group, (reg, 32), (reg, 32)), nn.ReLU(),

@@ -529,3 +529,9 @@ def test_conjugated_cyclic_and_dihedral_groups_close_exactly(n, dihedral, q):
     assert g.order == base.order
     assert g.name == base.name
     assert_is_group(g)
+
+
+def test_octahedral_constructor():
+    assert (Group.octahedral().name, Group.octahedral().order) == ("Oh", 48)
+    rot = Group.octahedral(full=False)
+    assert (rot.name, rot.order) == ("O", 24) and rot.is_subgroup_of(Group.octahedral())

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import time
 
 import pytest
@@ -17,16 +16,8 @@ from torchsym.nn import (
     hom_dimension,
     invariant_basis,
 )
-from torchsym.transforms import rotation_3d
 
 F64 = torch.float64
-
-
-def octahedral_full() -> Group:
-    """Oh: a 90 degree turn about z, a 120 degree turn about (1, 1, 1) and -I."""
-    z = rotation_3d(torch.tensor([0, 0, 1.0], dtype=F64), [math.pi / 2])
-    diag = rotation_3d(torch.tensor([1, 1, 1.0], dtype=F64), [2 * math.pi / 3])
-    return Group.from_matrices(torch.cat([z, diag, -torch.eye(3, dtype=F64)[None]]))
 
 
 def d2h() -> Group:
@@ -40,7 +31,7 @@ GROUPS = {
     "SO2/8": Group.so2().discretize(8),
     "O2/8": Group.o2().discretize(8),
     "D2h": d2h(),
-    "Oh": octahedral_full(),
+    "Oh": Group.octahedral(),
 }
 
 REPS = {

@@ -15,15 +15,8 @@ from torch import nn
 from torchsym.groups import Group
 from torchsym.groups import representations as reps
 from torchsym.nn import EquivariantLinear, EquivariantMLP, check_equivariance, clear_basis_cache
-from torchsym.transforms import rotation_3d
 
 F64 = torch.float64
-
-
-def octahedral_full() -> Group:
-    z = rotation_3d(torch.tensor([0, 0, 1.0], dtype=F64), [math.pi / 2])
-    diag = rotation_3d(torch.tensor([1, 1, 1.0], dtype=F64), [2 * math.pi / 3])
-    return Group.from_matrices(torch.cat([z, diag, -torch.eye(3, dtype=F64)[None]]))
 
 
 def d2h() -> Group:
@@ -31,7 +24,7 @@ def d2h() -> Group:
     return Group.from_matrices(torch.stack([torch.diag(torch.tensor(s, dtype=F64)) for s in signs]))
 
 
-OH = octahedral_full()
+OH = Group.octahedral()
 GROUPS = {
     **{f"C{n}": Group.cyclic(n) for n in range(1, 9)},
     **{f"D{n}": Group.dihedral(n) for n in range(1, 7)},

@@ -41,15 +41,16 @@ __all__ = [
 _DTYPE = torch.float64
 
 
-def _require_finite(group, name: str = "group") -> Group:
+def require_finite_group(group, name: str = "group", *, needs: str = "representations need a finite group",
+                         hint: str = "use {name}.discretize(n) for a finite subgroup") -> Group:
+    """``group`` if it is a finite torchsym Group; TypeError / ContinuousGroupError otherwise."""
     if not isinstance(group, Group):
         raise TypeError(f"{name} must be a torchsym Group, got {type(group).__name__}")
     if not group.is_finite:
-        raise ContinuousGroupError(
-            f"{name} {group.name} is continuous: representations need a finite group; "
-            f"use {name}.discretize(n) for a finite subgroup"
-        )
+        raise ContinuousGroupError(f"{name} {group.name} is continuous: {needs}; {hint.format(name=name)}")
     return group
+
+
 
 
 def _as_stack(matrices, order: int, name: str) -> torch.Tensor:
@@ -90,7 +91,7 @@ class Representation:
     def __init__(
         self, group: Group, matrices, name: str = "rho", *, check: bool = True, atol: float = 1e-8
     ):
-        self.group = _require_finite(group)
+        self.group = require_finite_group(group)
         if not isinstance(name, str):
             raise TypeError(f"name must be a str, got {type(name).__name__}")
         self.name = name
@@ -169,13 +170,13 @@ class Representation:
 
 def standard(group: Group) -> Representation:
     """The defining representation: :math:`\\rho(g) = g` (``d x d``)."""
-    group = _require_finite(group)
+    group = require_finite_group(group)
     return Representation(group, group.elements, name="standard", check=False)
 
 
 def trivial(group: Group, n: int = 1) -> Representation:
     """:math:`\\rho(g) = I_n` for every ``g``."""
-    group = _require_finite(group)
+    group = require_finite_group(group)
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"n must be an int >= 1, got {n!r}")
     mats = torch.eye(int(n), dtype=_DTYPE).expand(group.order, n, n).clone()
@@ -184,7 +185,7 @@ def trivial(group: Group, n: int = 1) -> Representation:
 
 def det(group: Group) -> Representation:
     """The sign representation :math:`\\rho(g) = \\det g \\in \\{\\pm 1\\}` (``1 x 1``)."""
-    group = _require_finite(group)
+    group = require_finite_group(group)
     signs = torch.sign(torch.linalg.det(group.elements))
     return Representation(group, signs[:, None, None], name="det", check=False)
 
@@ -218,7 +219,7 @@ def permutation(group: Group, perms, name: str = "permutation") -> Representatio
         perms: ``(|G|, n)`` integers, row ``g`` the permutation :math:`\\pi_g` of ``0..n-1``;
             must satisfy :math:`\\pi_g \\circ \\pi_h = \\pi_{gh}`.
     """
-    group = _require_finite(group)
+    group = require_finite_group(group)
     p = _as_perms(perms, group.order)
     order, n = p.shape
     table = group.cayley_table()
@@ -241,7 +242,7 @@ def permutation(group: Group, perms, name: str = "permutation") -> Representatio
 
 def regular(group: Group) -> Representation:
     """The regular representation :math:`\\rho(g)\\, e_h = e_{gh}` (``|G| x |G|`` permutations)."""
-    group = _require_finite(group)
+    group = require_finite_group(group)
     return permutation(group, group.cayley_table(), name="regular")
 
 
@@ -295,7 +296,7 @@ def from_callable(
 
     The result is checked to be a homomorphism (``ValueError`` naming ``fn`` otherwise).
     """
-    group = _require_finite(group)
+    group = require_finite_group(group)
     if not callable(fn):
         raise TypeError(f"fn must be callable, got {type(fn).__name__}")
     label = name or getattr(fn, "__name__", repr(fn))

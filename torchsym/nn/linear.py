@@ -22,8 +22,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from torchsym.groups.group import ContinuousGroupError, Group
-from torchsym.groups.representations import Representation
+from torchsym.groups.group import Group
+from torchsym.groups.representations import Representation, require_finite_group
 from torchsym.nn.basis import (
     equivariant_basis,
     generator_indices,
@@ -51,14 +51,8 @@ class Field(NamedTuple):
 
 
 def check_group(group, name: str = "group") -> Group:
-    if not isinstance(group, Group):
-        raise TypeError(f"{name} must be a torchsym Group, got {type(group).__name__}")
-    if not group.is_finite:
-        raise ContinuousGroupError(
-            f"{name} {group.name} is continuous: equivariant layers need a finite group; "
-            f"pass {name}.discretize(n) (EquivariantMLP does this for you)"
-        )
-    return group
+    return require_finite_group(group, name, needs="equivariant layers need a finite group",
+                                hint="pass {name}.discretize(n) (EquivariantMLP does this for you)")
 
 
 def _split_copies(rep: Representation) -> tuple[Representation, int]:

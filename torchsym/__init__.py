@@ -6,6 +6,7 @@ generate, with the representations that equivariant layers are built from.
 """
 
 from .discovery import Candidate, SymmetryReport, discover, soft_confidence
+from .envs.verify import DynamicsReport, verify
 from .groups import Group
 from .nn import EquivariantLinear, EquivariantMLP, check_equivariance
 
@@ -16,6 +17,8 @@ __version__ = "0.1.0"
 __all__ = [
     "discover",
     "soft_confidence",
+    "verify",
+    "DynamicsReport",
     "SymmetryReport",
     "Candidate",
     "Group",

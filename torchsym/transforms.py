@@ -27,6 +27,7 @@ __all__ = [
     "reflection_3d",
     "rotoreflection_3d",
     "describe_matrix",
+    "element_label",
     "perpendicular",
 ]
 
@@ -155,3 +156,18 @@ def describe_matrix(m: torch.Tensor, atol: float = 1e-6) -> dict:
     if abs(ang) < 1e-6 or abs(ang - 2 * math.pi) < 1e-6:
         return {"kind": "reflection", "axis": axis.tolist(), "angle": 0.0}
     return {"kind": "rotoreflection", "axis": axis.tolist(), "angle": ang}
+
+
+def element_label(m: torch.Tensor) -> str:
+    """A short human label of an orthogonal matrix, e.g. ``"rotation 90 deg"`` or
+    ``"mirror line 0 deg"`` (2-D), ``"mirror normal (+0, +1, +0)"`` (3-D)."""
+    d = describe_matrix(m)
+    kind, axis, deg = d["kind"], d["axis"], math.degrees(d["angle"])
+    ax = "" if axis is None else "(" + ", ".join(f"{c:+.2g}" for c in axis) + ")"
+    if kind in ("identity", "inversion"):
+        return kind
+    if kind == "rotation":
+        return f"rotation {deg:.4g} deg" + (f" about {ax}" if ax else "")
+    if kind == "reflection":
+        return f"mirror line {deg:.4g} deg" if len(axis) == 2 else f"mirror normal {ax}"
+    return f"rotoreflection {deg:.4g} deg about {ax}"

@@ -2,7 +2,9 @@
 
 ``collect("Reacher-v5", 1000)`` runs the paper's exploration actor (Sec. III-A) and returns a
 ``(1000, 2)`` buffer of fingertip positions, subsampled for wide coverage; pass it to
-:func:`torchsym.discover`. gymnasium, mujoco and gymnasium-robotics are imported only when an
+:func:`torchsym.discover`. :mod:`~torchsym.envs.specs` lifts a discovered workspace group to
+each env's observations and actions, and :func:`verify` checks it against the dynamics.
+gymnasium, mujoco and gymnasium-robotics are imported only when an
 environment is made (``pip install 'torchsym[envs]'``).
 """
 
@@ -25,9 +27,17 @@ from .effectors import (
 )
 from .explore import ExplorationActor, collect, make_env, wrap_effector
 from .kinematics import sample_kinematics
+from .specs import EnvSymmetrySpec, get_spec, register_spec, registered_specs
+from .verify import DynamicsReport, verify
 
 __all__ = [
     "collect",
+    "verify",
+    "DynamicsReport",
+    "EnvSymmetrySpec",
+    "get_spec",
+    "register_spec",
+    "registered_specs",
     "sample_kinematics",
     "ExplorationActor",
     "make_env",

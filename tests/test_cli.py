@@ -66,3 +66,47 @@ def test_console_script_help():
                          check=True)
     for opt in ("--method", "--epsilon", "--seed", "--out", "--demo", "--buffer-size", "--source"):
         assert opt in res.stdout
+
+
+def test_verify_default_group_writes_files(tmp_path, capsys):
+    out = tmp_path / "verify"
+    assert main(["verify", "InvertedPendulum-v5", "--states", "4", "--horizon", "5", "--quiet",
+                 "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "approximate" in text and "confirmed group: D1" in text
+    data = json.loads((out / "verify.json").read_text())
+    assert data["env_id"] == "InvertedPendulum-v5" and data["passed"]
+    assert (out / "verify.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_verify_discovered_group_from_a_file(tmp_path, capsys):
+    """discover --out writes group.json; verify --group reads it (O(2) discretised to D8)."""
+    run = tmp_path / "run"
+    assert main(["discover", "Reacher-v5", "--source", "kinematics", "--buffer-size", "500",
+                 "--quiet", "--out", str(run)]) == 0
+    capsys.readouterr()
+    assert main(["verify", "Reacher-v5", "--group", str(run / "group.json"), "--states", "3",
+                 "--horizon", "3", "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "D8 (order 16)" in text and "FAILS" not in text
+
+
+def test_verify_failing_group_exits_1(tmp_path, capsys):
+    import torch
+
+    from torchsym import Group
+
+    path = tmp_path / "g.json"
+    Group.from_matrices(torch.tensor([[[1.0, 0.0], [0.0, -1.0]]], dtype=torch.float64)).save(path)
+    assert main(["verify", "InvertedPendulum-v5", "--group", str(path), "--states", "3",
+                 "--horizon", "3", "--quiet"]) == 1
+    assert "FAILS" in capsys.readouterr().out
+
+
+def test_verify_errors():
+    with pytest.raises(SystemExit, match="cannot check FetchPush-v4"):
+        main(["verify", "FetchPush-v4", "--quiet"])
+    with pytest.raises(SystemExit, match="no such file: nope.json"):
+        main(["verify", "Reacher-v5", "--group", "nope.json"])
+    with pytest.raises(SystemExit, match="no symmetry spec for env_id 'Hopper-v5'"):
+        main(["verify", "Hopper-v5"])

@@ -229,7 +229,7 @@ def test_report_files(tmp_path):
 
 
 def test_verify_refuses_bad_input():
-    with pytest.raises(ValueError, match="cannot check FetchPush-v4.*no mirror image"):
+    with pytest.raises(ValueError, match="cannot check FetchPush-v4: the arm.s joint posture has no mirror image"):
         torchsym.verify("FetchPush-v4", progress=False)
     with pytest.raises(ValueError, match="num_states must be an int >= 1, got 0"):
         torchsym.verify("Reacher-v5", num_states=0)

@@ -36,9 +36,7 @@ def _discover(args) -> int:
 
     if args.demo is not None and args.target is not None:
         raise SystemExit("torchsym: error: give either ENV_ID / POINTS or --demo, not both")
-    out = Path(args.out) if args.out else None
-    if out is not None and out.exists() and any(out.iterdir()) and not args.force:
-        raise SystemExit(f"torchsym: error: --out {out} exists and is not empty (use --force to overwrite)")
+    out = _check_out(args)
     kwargs = dict(method=args.method, epsilon=args.epsilon, threshold=args.threshold, num_tests=args.num_tests,
                   seed=args.seed, device=args.device)
     try:
@@ -62,9 +60,9 @@ def _discover(args) -> int:
     return 0
 
 
-def _write_outputs(report, out: Path) -> None:
-    """report.json, group.json and report.png, written into a scratch folder and then moved in,
-    so an interruption leaves either all three or none."""
+def _write_together(out: Path, writers: dict) -> None:
+    """Call ``writers[name](path)`` for each file inside a scratch folder, then move them all into
+    ``out``, so an interruption leaves either every file or none."""
     import os
     import shutil
     import tempfile
@@ -72,14 +70,67 @@ def _write_outputs(report, out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     scratch = Path(tempfile.mkdtemp(dir=out, prefix=".tmp-"))
     try:
-        report.save(scratch / "report.json")
-        report.group.save(scratch / "group.json")
-        report.plot(scratch / "report.png")
-        for name in ("report.json", "group.json", "report.png"):
+        for name, write in writers.items():
+            write(scratch / name)
+        for name in writers:
             os.replace(scratch / name, out / name)
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
-    print(f"wrote {out / 'report.json'}, {out / 'group.json'} and {out / 'report.png'}")
+    print("wrote " + ", ".join(str(out / name) for name in writers))
+
+
+def _write_outputs(report, out: Path) -> None:
+    """report.json, group.json and report.png, all or none."""
+    _write_together(out, {"report.json": report.save, "group.json": report.group.save,
+                          "report.png": report.plot})
+
+
+def _check_out(args) -> Path | None:
+    out = Path(args.out) if args.out else None
+    if out is not None and out.exists() and any(out.iterdir()) and not args.force:
+        raise SystemExit(f"torchsym: error: --out {out} exists and is not empty (use --force to overwrite)")
+    return out
+
+
+def _verify_group(args):
+    from . import Group, discover
+    from .envs.specs import get_spec
+
+    if args.group == "default":
+        return get_spec(args.env_id).default_group(), "the spec's default group"
+    if args.group == "discover":
+        report = discover(args.env_id, source=args.source, seed=args.seed, progress=not args.quiet)
+        group = report.group
+        how = f"discovered ({args.source} buffer): {group.name}"
+        if not group.is_finite:
+            group = group.discretize(args.discretize)
+            how += f", discretised to {group.name}"
+        return group, how
+    path = Path(args.group)
+    if not path.exists():
+        raise SystemExit(f"torchsym: error: --group must be default, discover or a group.json file; "
+                         f"no such file: {path}")
+    group = Group.load(path)
+    if not group.is_finite:
+        group = group.discretize(args.discretize)
+    return group, f"loaded from {path}: {group.name}"
+
+
+def _verify(args) -> int:
+    from .envs.verify import verify
+
+    out = _check_out(args)
+    try:
+        group, how = _verify_group(args)
+        report = verify(args.env_id, group, num_states=args.states, horizon=args.horizon,
+                        seed=args.seed, progress=not args.quiet)
+    except (ValueError, TypeError, ImportError) as exc:
+        raise SystemExit(f"torchsym: error: {exc}")
+    print(f"group: {how}")
+    print(report)
+    if out is not None:
+        _write_together(out, {"verify.json": report.save, "verify.png": report.plot})
+    return 0 if report.passed else 1
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -109,6 +160,25 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--out", default=None, help="folder to write report.json, group.json and report.png into")
     d.add_argument("--force", action="store_true", help="allow writing into a non-empty --out folder")
     d.set_defaults(func=_discover)
+
+    v = sub.add_parser("verify", help="check a group against the env's dynamics (exit status 1 if an element fails)",
+                       description="Set the simulator to g.s, step with g.a, and compare with g.step(s, a) "
+                                   "over a horizon, for every element g of the group.")
+    v.add_argument("env_id", metavar="ENV_ID", help="CartPole-v1, InvertedPendulum-v5 or Reacher-v5")
+    v.add_argument("--group", default="default",
+                   help="default: the spec's group (the one discovery finds); discover: run discovery "
+                        "now; or a group.json written by `torchsym discover --out`")
+    v.add_argument("--source", choices=("explore", "kinematics"), default="explore",
+                   help="buffer for --group discover (default explore)")
+    v.add_argument("--discretize", type=int, default=8,
+                   help="a continuous group is replaced by this many rotations (and mirrors), default 8")
+    v.add_argument("--states", type=int, default=32, help="sampled start states (default 32)")
+    v.add_argument("--horizon", type=int, default=10, help="steps per rollout (default 10)")
+    v.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    v.add_argument("--quiet", action="store_true", help="no progress bars")
+    v.add_argument("--out", default=None, help="folder to write verify.json and verify.png into")
+    v.add_argument("--force", action="store_true", help="allow writing into a non-empty --out folder")
+    v.set_defaults(func=_verify)
     return ap
 
 

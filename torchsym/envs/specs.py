@@ -278,6 +278,7 @@ class EnvSymmetrySpec:
         default_group: ``fn() -> Group``: the group discovery finds and the dynamics confirm.
         flatten: whether the observation is a Dict flattened by ``FlattenObservation``.
         notes: caveats (approximate kinds, modelling choices).
+        no_state_reason: why ``state_fields`` is ``None`` (shown by :func:`torchsym.verify`).
     """
 
     env_id: str
@@ -293,6 +294,7 @@ class EnvSymmetrySpec:
     default_group_fn: Callable | None = None
     flatten: bool = False
     notes: str = ""
+    no_state_reason: str = "its state cannot be mirrored"
     _offset: np.ndarray | None = field(default=None, repr=False)
     _reps: dict = field(default_factory=dict, repr=False)
 
@@ -403,7 +405,7 @@ class EnvSymmetrySpec:
     def transform_state(self, g, state: np.ndarray) -> np.ndarray:
         """The simulator state ``g . state`` (fields over ``qpos ++ qvel`` / CartPole's state)."""
         if self.state_fields is None:
-            raise ValueError(f"{self.env_id} spec has no state map: {self.notes or 'not mirrorable'}")
+            raise ValueError(f"{self.env_id} spec has no state map: {self.no_state_reason}")
         g = torch.as_tensor(g, dtype=_DTYPE)
         x = torch.as_tensor(np.asarray(state, dtype=np.float64))
         out = x.clone()
@@ -544,8 +546,9 @@ def _fetch_push() -> EnvSymmetrySpec:
         default_group_fn=lambda: Group.from_matrices(mirror_y), flatten=True,
         notes="positions relative to the gripper's reset position; euler angles as a "
               "pseudo-vector are exact for coordinate mirrors only; the two fingers are treated "
-              "as equal (scalars). No state map: the arm's joint posture has no mirror image "
-              "about the gripper's reset plane, so verify() cannot set g.s",
+              "as equal (scalars)",
+        no_state_reason="the arm's joint posture has no mirror image about the gripper's reset "
+                        "plane (the robot's base is off that plane), so g.s cannot be set",
     )
 
 

@@ -279,7 +279,7 @@ def verify(
         raise TypeError(f"group must be a torchsym Group, got {type(group).__name__}")
     spec.representations(group)  # every field a homomorphism of this group, or ValueError
     if spec.state_fields is None:
-        raise ValueError(f"verify() cannot check {env_id}: {spec.notes}")
+        raise ValueError(f"verify() cannot check {env_id}: {spec.no_state_reason}")
 
     from .explore import make_env
 

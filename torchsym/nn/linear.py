@@ -252,7 +252,10 @@ class EquivariantLinear(nn.Module):
     # --------------------------------------------------------------- weight expansion
 
     def _params(self) -> list[torch.Tensor]:
-        return [*self.coeffs, *self.bias_coeffs]
+        # the ParameterLists' own dicts: iterating a ParameterList costs ~5 us a call, which is
+        # most of the eval-mode overhead over nn.Linear
+        mods = self._modules
+        return [*mods["coeffs"]._parameters.values(), *mods["bias_coeffs"]._parameters.values()]
 
     def _block(self, coeff: torch.Tensor, form: str, prefix: str) -> torch.Tensor:
         mo, mi, k = coeff.shape
@@ -296,11 +299,12 @@ class EquivariantLinear(nn.Module):
             w, b = self._expand(params)
         else:
             version = tuple((p._version, p.data_ptr()) for p in params)
-            if self._weight_cache is None or version != self._cache_version:
+            buffers = self._buffers  # direct dict access: Module.__getattr__ costs ~0.6 us
+            w, b = buffers["_weight_cache"], buffers["_bias_cache"]
+            if w is None or version != self._cache_version:
                 with torch.no_grad():
-                    self._weight_cache, self._bias_cache = self._expand(params)
+                    w, b = self._weight_cache, self._bias_cache = self._expand(params)
                 self._cache_version = version
-            w, b = self._weight_cache, self._bias_cache
             if torch.is_grad_enabled() and any(p.requires_grad for p in params):
                 w, b = _Cached.apply(self, w, b, *params)
         return w, (b if self.use_bias else None)

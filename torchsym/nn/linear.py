@@ -218,20 +218,17 @@ class EquivariantLinear(nn.Module):
         self.reset_parameters()
 
     def _basis_buffers(self, names: dict, key: tuple, basis: torch.Tensor) -> tuple[str, str]:
-        """Register the block basis once per block pair: sparse (gather) or dense (einsum)."""
-        nonzero = basis.abs() > 1e-12
-        form = "gather" if bool((nonzero.sum(0) <= 1).all()) else "dense"
+        """Register the ``(k, b_out, b_in)`` block basis once per block pair.
+
+        One dense form for every basis: expanding it is a single ``(m_o m_i, k) @ (k, b_o b_i)``
+        matmul, whose backward is a matmul too. (A gather of the nonzeros of permutation-like
+        bases was tried and is slower in a training step: its backward is a scatter-add.)
+        """
         if key not in names:
             prefix = f"basis{len(names)}"
             names[key] = prefix
-            if form == "gather":
-                index = basis.abs().argmax(0)
-                value = basis.gather(0, index[None])[0]
-                self.register_buffer(f"{prefix}_index", index, persistent=False)
-                self.register_buffer(f"{prefix}_value", value.float(), persistent=False)
-            else:
-                self.register_buffer(prefix, basis.float(), persistent=False)
-        return names[key], form
+            self.register_buffer(prefix, basis.float(), persistent=False)
+        return names[key], "dense"
 
     def reset_parameters(self) -> None:
         """Closed-form variance-preserving init of the coefficients; zero bias."""
@@ -258,16 +255,12 @@ class EquivariantLinear(nn.Module):
         return [*mods["coeffs"]._parameters.values(), *mods["bias_coeffs"]._parameters.values()]
 
     def _block(self, coeff: torch.Tensor, form: str, prefix: str) -> torch.Tensor:
+        """``(m_o b_o, m_i b_i)`` weight block: ``W[o a, i b] = sum_k c[o, i, k] B[k, a, b]``."""
         mo, mi, k = coeff.shape
-        if form == "gather":
-            index, value = getattr(self, f"{prefix}_index"), getattr(self, f"{prefix}_value")
-            bo, bi = index.shape
-            w = coeff.reshape(mo * mi, k).index_select(1, index.flatten())
-            w = w.view(mo, mi, bo, bi) * value
-            return w.permute(0, 2, 1, 3).reshape(mo * bo, mi * bi)
-        basis = getattr(self, prefix)
+        basis = self._buffers[prefix]
         _, bo, bi = basis.shape
-        return torch.einsum("oik,kab->oaib", coeff, basis).reshape(mo * bo, mi * bi)
+        w = coeff.reshape(mo * mi, k) @ basis.reshape(k, bo * bi)
+        return w.view(mo, mi, bo, bi).transpose(1, 2).reshape(mo * bo, mi * bi)
 
     def _expand(self, params: list[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         """``(weight (out, in), bias (out,) or empty)`` from the coefficient tensors."""

@@ -960,7 +960,10 @@ class Group:
     def to_escnn(self, maximum_frequency: int = 3):
         """``(escnn_group, element_map)``: the matching escnn group and the map of elements.
 
-        2-D ``Cn``, ``Dn``, ``SO(2)``, ``O(2)`` and 3-D ``O``, ``Oh``, ``I``, ``Ih``;
+        2-D ``Cn``, ``Dn``, ``SO(2)``, ``O(2)``; 3-D ``C1``, ``Ci``, ``Cs``, ``Cn``, ``Cnv``,
+        ``Cnh`` (n even), ``S2n`` (n odd), ``Dn``, ``Dnh`` (n even), ``Dnd`` (n odd), ``O``,
+        ``Oh``, ``I``, ``Ih`` and the continuous ``Cinf``, ``Cinfv``, ``Cinfh``, ``Dinf``,
+        ``Dinfh`` (what escnn's O(3) subgroups can express; others raise NotImplementedError);
         ``element_map[i]`` is the escnn element of ``elements[i]`` and ``element_map(matrix)``
         that of any element. Needs the optional extra: ``pip install 'torchsym[escnn]'``.
         See :func:`torchsym.groups.escnn_interop.to_escnn`.

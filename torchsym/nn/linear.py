@@ -116,6 +116,22 @@ def describe_fields(fields: list[Field]) -> str:
     return " + ".join(f"{f.rep.name}" + (f"x{f.mult}" if f.mult > 1 else "") for f in fields)
 
 
+def _unit_entries(basis: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(basis / rms, rms)``: each ``(b_o, b_i)`` element scaled so that its nonzero entries
+    have root-mean-square 1.
+
+    Weight sharing as a CNN does it: a coefficient *is* the value of the entries it ties (for a
+    permutation basis, exactly), so an optimiser step of size ``lr`` on a coefficient moves
+    those entries by about ``lr``, as in ``nn.Linear``. With orthonormal elements, which spread
+    unit norm over ``|G|`` entries, Adam would move each entry ``sqrt(|G|)`` times less and the
+    layer would learn that much slower at the same learning rate.
+    """
+    flat = basis.reshape(basis.shape[0], -1)
+    nnz = (flat.abs() > 1e-9 * flat.abs().amax(1, keepdim=True)).sum(1).clamp_min(1)
+    rms = (flat.pow(2).sum(1) / nnz).sqrt()
+    return basis / rms[:, None, None], rms
+
+
 class _Cached(torch.autograd.Function):
     """Returns the cached eval-mode weight and bias; gradients still reach the coefficients."""
 
@@ -145,11 +161,14 @@ class EquivariantLinear(nn.Module):
     .. math:: f(x) = W x + b, \\qquad \\rho_{out}(g)\\, W = W \\rho_{in}(g), \\quad
               \\rho_{out}(g)\\, b = b \\quad \\forall g \\in G.
 
-    The weight is :math:`W = \\sum_k c_k B_k` over an orthonormal basis of the equivariant maps,
-    per pair of input/output blocks (copies of a block share one basis); the bias lies in the
-    invariant subspace of ``out_rep``. Initialisation: :math:`c \\sim \\mathcal N(0, \\sigma^2)`
-    with :math:`\\sigma^2 = b_{out} / \\sum_i m_i k_i` per output block, which makes the mean
-    output variance equal the input variance (unit-variance, uncorrelated inputs); bias zero.
+    The weight is :math:`W = \\sum_k c_k B_k` over an orthogonal basis of the equivariant maps,
+    per pair of input/output blocks (copies of a block share one basis), each element scaled so
+    its nonzero entries have RMS 1 (a coefficient is the value of the entries it ties, as in a
+    CNN, so the layer learns at ``nn.Linear``'s pace under the same learning rate); the bias lies
+    in the invariant subspace of ``out_rep``, scaled alike. Initialisation: in the orthonormal
+    basis, :math:`c \\sim \\mathcal N(0, \\sigma^2)` with :math:`\\sigma^2 = b_{out} / \\sum_i
+    m_i k_i` per output block, which makes the mean output variance equal the input variance
+    (unit-variance, uncorrelated inputs); bias zero.
 
     In training :attr:`weight` is rebuilt from the coefficients each call; in eval mode it is
     cached in a non-persistent buffer (so the state_dict is the same in both modes), rebuilt when
@@ -206,6 +225,7 @@ class EquivariantLinear(nn.Module):
             self._plan.append(row)
             inv = invariant_basis(fo.rep) if bias else torch.zeros(0, fo.rep.size)
             if inv.shape[0]:
+                inv = _unit_entries(inv[:, None, :])[0][:, 0, :]
                 self.register_buffer(f"bias_basis{j}", inv.float(), persistent=False)
                 self.bias_coeffs.append(nn.Parameter(torch.zeros(fo.mult, inv.shape[0])))
                 self._bias_plan.append((len(self.bias_coeffs) - 1, f"bias_basis{j}"))
@@ -227,7 +247,9 @@ class EquivariantLinear(nn.Module):
         if key not in names:
             prefix = f"basis{len(names)}"
             names[key] = prefix
-            self.register_buffer(prefix, basis.float(), persistent=False)
+            scaled, rms = _unit_entries(basis)
+            self.register_buffer(prefix, scaled.float(), persistent=False)
+            self.register_buffer(f"{prefix}_rms", rms.float(), persistent=False)
         return names[key], "dense"
 
     def reset_parameters(self) -> None:
@@ -240,8 +262,9 @@ class EquivariantLinear(nn.Module):
                     if entry is not None
                 )
                 for entry in row:
-                    if entry is not None:
-                        self.coeffs[entry[0]].normal_(0.0, math.sqrt(fo.rep.size / total))
+                    if entry is not None:  # sigma for the orthonormal basis, times its rms
+                        rms = self._buffers[f"{entry[2]}_rms"]
+                        self.coeffs[entry[0]].normal_(0.0, math.sqrt(fo.rep.size / total)).mul_(rms)
             for p in self.bias_coeffs:
                 p.zero_()
         self._weight_cache = None

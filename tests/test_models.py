@@ -11,10 +11,10 @@ import pytest
 import tomllib
 import torch
 from torch import nn
-from torchsym.models import EquivariantActor, EquivariantCritic, EquivariantQNetwork
 
 from torchsym.groups import Group
 from torchsym.groups import representations as reps
+from torchsym.models import EquivariantActor, EquivariantCritic, EquivariantQNetwork
 from torchsym.nn import check_equivariance
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,0 +1,297 @@
+"""Sample efficiency of equivariant and augmenting agents against the plain agent.
+
+    .venv/bin/python benchmarks/rl_sample_efficiency.py [--quick] [--envs ...] [--seeds N]
+        [--variants ...] [--jobs 2] [--out DIR] [--summarise]
+
+Per environment (SAC on InvertedPendulum-v5 and Reacher-v5, Double DQN on CartPole-v1), each
+variant (plain, equivariant, augment; the same hyper-parameters, ``torchsym.rl.DEFAULTS``, tuned
+on the plain agent only) is trained for a fixed step budget from each seed. Measured per run:
+
+* steps until the evaluation return (mean over the evaluation episodes, deterministic policy)
+  first reaches the threshold; a run that never does is *censored* at the budget;
+* the area under the learning curve: the mean evaluation return over the budget (trapezoid);
+* training wall-clock per environment step (acting, storing and updating; evaluations excluded).
+
+Summary per variant: medians over seeds, the ratio of median steps to the plain agent's and the
+difference of median areas, each with a 95 % bootstrap interval (2000 resamples of the seeds,
+the same resample for both variants: seed ``k`` shares its evaluation start states across
+variants). A median that is censored makes the ratio a bound (marked ``>=`` / ``<=``).
+
+Each run writes ``OUT/runs/<env>/<variant>/seed<k>/`` (``log.csv`` flushed per evaluation,
+``config.json``, and ``result.json`` once finished). Finished runs are skipped when the command is
+run again, so a killed benchmark resumes; ``--summarise`` only rebuilds the tables and plots from
+the finished runs. Outputs: ``OUT/summary.md`` (also printed, and copied to
+``benchmarks/results/rl_sample_efficiency.md`` for a full run), ``OUT/summary.json``,
+``OUT/curves_<env>.png`` (mean +- std over seeds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass
+from multiprocessing import get_context
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+VARIANTS = ("plain", "equivariant", "augment")
+
+
+@dataclass(frozen=True)
+class Task:
+    threshold: float
+    seeds: int
+    budget: int
+    eval_every: int
+    eval_episodes: int
+
+
+TASKS = {
+    "InvertedPendulum-v5": Task(950.0, 10, 30_000, 1000, 10),
+    "CartPole-v1": Task(475.0, 20, 40_000, 1000, 10),
+    "Reacher-v5": Task(-6.0, 10, 30_000, 1000, 50),
+}
+QUICK = {  # a check that the whole pipeline runs: 2 seeds, short budgets (mostly censored)
+    "InvertedPendulum-v5": Task(950.0, 2, 3000, 1000, 5),
+    "CartPole-v1": Task(475.0, 2, 4000, 1000, 5),
+    "Reacher-v5": Task(-6.0, 2, 5000, 1000, 20),
+}
+
+
+# ----------------------------------------------------------------------------- runs
+
+
+def run_dir(out: Path, env_id: str, variant: str, seed: int) -> Path:
+    return out / "runs" / env_id / variant / f"seed{seed}"
+
+
+def run_one(out: str, env_id: str, variant: str, seed: int, task: dict) -> dict:
+    """Train one run into its folder and write its ``result.json`` (in a worker process)."""
+    from torchsym.rl import train
+
+    folder = run_dir(Path(out), env_id, variant, seed)
+    if folder.exists():  # a run killed before its result.json: start it again
+        shutil.rmtree(folder)
+    r = train(env_id, variant, steps=task["budget"], seed=seed, out=folder,
+              eval_every=task["eval_every"], eval_episodes=task["eval_episodes"], progress=False)
+    result = {
+        "env_id": env_id, "variant": variant, "seed": seed, "task": task,
+        "steps_to_threshold": r.steps_to_threshold(task["threshold"]),
+        "auc": r.auc(task["budget"]), "final_return": float(r.eval_returns[-1]),
+        "ms_per_step": r.ms_per_step, "wall_time": r.wall_time,
+        "parameters": sum(r.config["parameters"].values()),
+        "curve_steps": r.steps.tolist(), "curve": r.eval_returns.tolist(),
+    }
+    tmp = folder / "result.json.tmp"
+    tmp.write_text(json.dumps(result) + "\n")
+    tmp.replace(folder / "result.json")
+    return result
+
+
+def load_result(out: Path, env_id: str, variant: str, seed: int, task: Task) -> dict | None:
+    path = run_dir(out, env_id, variant, seed) / "result.json"
+    if not path.exists():
+        return None
+    result = json.loads(path.read_text())
+    want = {k: v for k, v in asdict(task).items() if k != "seeds"}
+    got = {k: v for k, v in result["task"].items() if k != "seeds"}
+    if got != want:
+        sys.exit(f"{path} was run with {got}, not {want}: use another --out")
+    return result
+
+
+def run_all(out: Path, tasks: dict[str, Task], variants, jobs: int) -> None:
+    todo = [
+        (env_id, variant, seed)
+        for seed in range(max(t.seeds for t in tasks.values()))
+        for env_id, task in tasks.items() if seed < task.seeds
+        for variant in variants
+        if load_result(out, env_id, variant, seed, task) is None
+    ]
+    print(f"{len(todo)} runs to do in {out} ({jobs} processes)", flush=True)
+    if not todo:
+        return
+    t0 = time.perf_counter()
+
+    def report(i, r):
+        hit = r["steps_to_threshold"]
+        print(f"[{i}/{len(todo)}] {r['env_id']} {r['variant']} seed {r['seed']}: "
+              f"{'threshold at ' + str(hit) if hit is not None else 'censored'}, "
+              f"AUC {r['auc']:.1f}, {r['ms_per_step']:.2f} ms/step, {r['wall_time']:.0f} s "
+              f"(elapsed {time.perf_counter() - t0:.0f} s)", flush=True)
+
+    args = [(str(out), e, v, s, asdict(tasks[e])) for e, v, s in todo]
+    if jobs == 1:
+        for i, a in enumerate(args, 1):
+            report(i, run_one(*a))
+        return
+    with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
+        futures = [pool.submit(run_one, *a) for a in args]
+        for i, f in enumerate(as_completed(futures), 1):
+            report(i, f.result())
+
+
+# ----------------------------------------------------------------------------- summary
+
+
+def bootstrap(stat, a: np.ndarray, b: np.ndarray, n: int = 2000, seed: int = 0):
+    """95 % interval of ``stat(a[idx], b[idx])`` over seed resamples ``idx`` (paired)."""
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(a), size=(n, len(a)))
+    values = np.array([stat(a[i], b[i]) for i in idx])
+    return tuple(np.percentile(values, [2.5, 97.5]))
+
+
+def summarise_variant(results: list[dict], task: Task) -> dict:
+    hits = np.array([r["steps_to_threshold"] is not None for r in results])
+    steps = np.array([r["steps_to_threshold"] if r["steps_to_threshold"] is not None
+                      else task.budget for r in results], dtype=float)
+    return {
+        "seeds": [r["seed"] for r in results], "reached": int(hits.sum()), "runs": len(results),
+        "steps": steps, "hits": hits, "auc": np.array([r["auc"] for r in results]),
+        "median_steps": float(np.median(steps)),
+        "median_censored": bool(np.median(steps) >= task.budget),
+        "median_auc": float(np.median([r["auc"] for r in results])),
+        "ms_per_step": float(np.median([r["ms_per_step"] for r in results])),
+        "parameters": results[0]["parameters"],
+        "curves": (np.array(results[0]["curve_steps"]), np.array([r["curve"] for r in results])),
+    }
+
+
+def compare(s: dict, base: dict) -> dict:
+    """Ratio of median steps and difference of median AUC to ``base``, on shared seeds."""
+    shared = sorted(set(s["seeds"]) & set(base["seeds"]))
+    pick = lambda d, key: d[key][[d["seeds"].index(k) for k in shared]]  # noqa: E731
+    a, b = pick(s, "steps"), pick(base, "steps")
+    ratio = lambda x, y: np.median(x) / np.median(y)  # noqa: E731
+    diff = lambda x, y: np.median(x) - np.median(y)  # noqa: E731
+    au, bu = pick(s, "auc"), pick(base, "auc")
+    return {"ratio": ratio(a, b), "ratio_ci": bootstrap(ratio, a, b),
+            "auc_diff": diff(au, bu), "auc_diff_ci": bootstrap(diff, au, bu), "paired": len(shared)}
+
+
+def fmt_steps(s: dict, budget: int) -> str:
+    return f">= {budget}" if s["median_censored"] else f"{s['median_steps']:.0f}"
+
+
+def fmt_ratio(c: dict, s: dict, base: dict) -> str:
+    if s["median_censored"] and base["median_censored"]:
+        return "n/a (both censored)"
+    mark = ">= " if s["median_censored"] else "<= " if base["median_censored"] else ""
+    lo, hi = c["ratio_ci"]
+    return f"{mark}{c['ratio']:.2f} [{lo:.2f}, {hi:.2f}]"
+
+
+def summarise(out: Path, tasks: dict[str, Task], variants, quick: bool) -> str:
+    lines = [
+        "# RL sample efficiency: plain vs equivariant vs augment" + (" (--quick)" if quick else ""),
+        "",
+        "Same hyper-parameters for every variant (tuned on plain). Steps: first evaluation step "
+        "whose mean return reaches the threshold; runs that never do are censored at the budget "
+        "(counted as the budget). Ratio: median steps / plain's median steps, 95 % paired "
+        "bootstrap over seeds (< 1 is better). AUC: mean evaluation return over the budget; "
+        "dAUC: median AUC - plain's (> 0 is better). ms/step: training wall-clock per env step "
+        "(evaluation excluded), median over seeds, 1 torch thread per run.",
+        "",
+        "| env | variant | reached | median steps | ratio vs plain [95% CI] | median AUC | "
+        "dAUC vs plain [95% CI] | ms/step | params |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    summary = {}
+    for env_id, task in tasks.items():
+        per = {}
+        for v in variants:
+            results = [r for k in range(task.seeds)
+                       if (r := load_result(out, env_id, v, k, task)) is not None]
+            if results:
+                per[v] = summarise_variant(results, task)
+        if not per:
+            continue
+        summary[env_id] = {}
+        for v, s in per.items():
+            row = {k: s[k] for k in ("reached", "runs", "median_steps", "median_censored",
+                                     "median_auc", "ms_per_step", "parameters")}
+            ratio, dauc = "-", "-"
+            if v != "plain" and "plain" in per:
+                c = compare(s, per["plain"])
+                ratio, lo_hi = fmt_ratio(c, s, per["plain"]), c["auc_diff_ci"]
+                dauc = f"{c['auc_diff']:+.1f} [{lo_hi[0]:+.1f}, {lo_hi[1]:+.1f}]"
+                row.update({k: (list(map(float, c[k])) if isinstance(c[k], tuple) else float(c[k]))
+                            for k in ("ratio", "ratio_ci", "auc_diff", "auc_diff_ci")})
+            summary[env_id][v] = row
+            lines.append(
+                f"| {env_id} (thr {task.threshold:g}, budget {task.budget}) | {v} | "
+                f"{s['reached']}/{s['runs']} | {fmt_steps(s, task.budget)} | {ratio} | "
+                f"{s['median_auc']:.1f} | {dauc} | {s['ms_per_step']:.2f} | {s['parameters']} |"
+            )
+        plot_curves(out / f"curves_{env_id}.png", env_id, task, per)
+    table = "\n".join(lines) + "\n"
+    (out / "summary.md").write_text(table)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return table
+
+
+def plot_curves(path: Path, env_id: str, task: Task, per: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for v, s in per.items():
+        steps, curves = s["curves"]
+        mean, std = curves.mean(0), curves.std(0)
+        ax.plot(steps, mean, label=f"{v} ({len(curves)} seeds)")
+        ax.fill_between(steps, mean - std, mean + std, alpha=0.2)
+    ax.axhline(task.threshold, color="k", ls="--", lw=0.8, label=f"threshold {task.threshold:g}")
+    ax.set(xlabel="environment steps", ylabel="evaluation return",
+           title=f"{env_id}: mean +- std over seeds")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+# ----------------------------------------------------------------------------- main
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--envs", nargs="+", default=list(TASKS), choices=list(TASKS))
+    ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
+    ap.add_argument("--seeds", type=int, help="seeds per env (default: 10, CartPole 20)")
+    ap.add_argument("--quick", action="store_true", help="2 seeds, short budgets: a few minutes")
+    ap.add_argument("--jobs", type=int, default=2, help="processes running runs (default 2)")
+    ap.add_argument("--out", type=Path, help="output folder (default runs/rl_sample_efficiency)")
+    ap.add_argument("--summarise", action="store_true", help="only summarise finished runs")
+    args = ap.parse_args(argv)
+    if args.jobs < 1:
+        ap.error(f"--jobs must be >= 1, got {args.jobs}")
+    if args.seeds is not None and args.seeds < 1:
+        ap.error(f"--seeds must be >= 1, got {args.seeds}")
+    base = QUICK if args.quick else TASKS
+    tasks = {e: base[e] for e in args.envs}
+    if args.seeds is not None:
+        tasks = {e: Task(**{**asdict(t), "seeds": args.seeds}) for e, t in tasks.items()}
+    out = args.out or ROOT / "runs" / ("rl_sample_efficiency" + ("_quick" if args.quick else ""))
+    out.mkdir(parents=True, exist_ok=True)
+    if not args.summarise:
+        run_all(out, tasks, args.variants, args.jobs)
+    table = summarise(out, tasks, args.variants, args.quick)
+    print("\n" + table)
+    if not args.quick and args.out is None:
+        results = ROOT / "benchmarks" / "results"
+        results.mkdir(exist_ok=True)
+        (results / "rl_sample_efficiency.md").write_text(table)
+        print(f"written {results / 'rl_sample_efficiency.md'}")
+    print(f"runs, summary.md, summary.json and curves_<env>.png in {out}")
+
+
+if __name__ == "__main__":
+    main()

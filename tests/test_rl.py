@@ -1,0 +1,350 @@
+"""Specification of torchsym.rl: replay, augmentation, SAC / DQN variants and ``train``."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from torchsym.envs.specs import get_spec
+from torchsym.groups import Group
+from torchsym.groups import representations as reps
+from torchsym.rl import (
+    COLUMNS,
+    DQN,
+    SAC,
+    VARIANTS,
+    Augmenter,
+    Batch,
+    CsvLog,
+    EnvLoop,
+    ReplayBuffer,
+    area_under_curve,
+    augment_batch,
+    read_log,
+    steps_to_threshold,
+    train,
+)
+from torchsym.rl.sac import squashed_sample
+
+ATOL = 1e-5
+
+
+def spec_reps(env_id: str):
+    spec = get_spec(env_id)
+    group = spec.default_group()
+    return (spec, group, *spec.representations(group))
+
+
+def random_batch(d_obs: int, d_act: int | None, n: int = 64, seed: int = 0) -> Batch:
+    gen = torch.Generator().manual_seed(seed)
+    if d_act is None:
+        action = torch.randint(0, 2, (n,), generator=gen)
+    else:
+        action = torch.rand(n, d_act, generator=gen) * 2 - 1
+    return Batch(
+        torch.randn(n, d_obs, generator=gen), action, torch.randn(n, generator=gen),
+        torch.randn(n, d_obs, generator=gen), (torch.rand(n, generator=gen) < 0.2).float(),
+    )
+
+
+# ----------------------------------------------------------------------------- replay
+
+
+def test_truncated_transition_is_not_terminal_and_keeps_the_final_obs():
+    env = gym.make("CartPole-v1", max_episode_steps=5)
+    twin = gym.make("CartPole-v1", max_episode_steps=5)  # replays the episode to record its obs
+    buf = ReplayBuffer(100, obs_dim=4, action_dim=None, seed=0)
+    loop = EnvLoop(env, buf, seed=3)
+    twin.reset(seed=3)
+    actions = [0, 1, 0, 1, 0]  # alternating pushes: CartPole cannot fall in 5 steps
+    for a in actions[:-1]:
+        assert loop.step(a) is None
+        twin.step(a)
+    final_obs, _, terminated, truncated, _ = twin.step(actions[-1])
+    assert truncated and not terminated
+    assert loop.step(actions[-1]) == 5.0  # the episode's return, reported when it ends
+    assert len(buf) == 5 and loop.episodes == 1
+    assert buf.terminated[:5].tolist() == [0.0] * 5
+    assert torch.allclose(buf.next_obs[4], torch.as_tensor(final_obs))
+    reset_obs = torch.as_tensor(loop.obs, dtype=torch.float32)
+    assert not torch.allclose(buf.next_obs[4], reset_obs)
+    loop.step(0)  # the new episode starts from the reset obs
+    assert torch.equal(buf.obs[5], reset_obs)
+
+
+def test_terminal_transition_is_flagged():
+    env = gym.make("CartPole-v1")
+    buf = ReplayBuffer(100, obs_dim=4, action_dim=None)
+    loop = EnvLoop(env, buf, seed=0)
+    ret = None
+    while ret is None:
+        ret = loop.step(0)  # always push left: the pole falls within a few dozen steps
+    n = len(buf)
+    assert ret == n < 500
+    assert buf.terminated[: n - 1].sum() == 0 and buf.terminated[n - 1] == 1
+
+
+def test_replay_overwrites_oldest_and_samples_reproducibly():
+    buf = ReplayBuffer(3, obs_dim=1, action_dim=1, seed=7)
+    for i in range(5):
+        buf.add([i], [i], float(i), [i + 1], False)
+    assert len(buf) == 3 and sorted(buf.reward.tolist()) == [2.0, 3.0, 4.0]
+    other = ReplayBuffer(3, obs_dim=1, action_dim=1, seed=7)
+    for i in range(5):
+        other.add([i], [i], float(i), [i + 1], False)
+    a, b = buf.sample(16), other.sample(16)
+    assert all(torch.equal(x, y) for x, y in zip(a, b))
+    assert a.obs.shape == (16, 1) and a.action.shape == (16, 1) and a.reward.shape == (16,)
+    assert torch.equal(a.next_obs, a.obs + 1)  # fields of one transition stay together
+
+
+def test_replay_errors_name_the_argument():
+    with pytest.raises(ValueError, match="capacity"):
+        ReplayBuffer(0, obs_dim=4, action_dim=None)
+    with pytest.raises(ValueError, match="empty"):
+        ReplayBuffer(10, obs_dim=4, action_dim=None).sample(4)
+
+
+# ----------------------------------------------------------------------------- augmentation
+
+
+@pytest.mark.parametrize("env_id", ["CartPole-v1", "InvertedPendulum-v5"])
+def test_mirror_twice_gives_back_the_batch(env_id):
+    spec, group, obs_rep, act_rep = spec_reps(env_id)
+    batch = random_batch(obs_rep.size, None if spec.discrete else act_rep.size)
+    aug = Augmenter(obs_rep, act_rep, spec.obs_offset)
+    mirror = torch.full((64,), 1 - group.identity_index)
+    once = aug.apply(batch, mirror)
+    twice = aug.apply(once, mirror)
+    assert not torch.allclose(once.obs, batch.obs)
+    for name in ("obs", "action", "next_obs"):
+        assert torch.allclose(getattr(twice, name), getattr(batch, name), atol=ATOL), name
+    assert once.reward is batch.reward and once.terminated is batch.terminated
+
+
+def test_discrete_mirror_swaps_the_actions():
+    spec, group, obs_rep, act_rep = spec_reps("CartPole-v1")
+    batch = random_batch(4, None)
+    out = Augmenter(obs_rep, act_rep).apply(batch, torch.full((64,), 1 - group.identity_index))
+    assert torch.equal(out.action, 1 - batch.action)
+    assert torch.allclose(out.obs, -batch.obs)
+
+
+def test_augmentation_matches_the_spec_per_element_on_reacher_d8():
+    spec, group, obs_rep, act_rep = spec_reps("Reacher-v5")
+    assert group.order == 16
+    batch = random_batch(10, 2, n=48)
+    index = torch.arange(48) % 16
+    out = Augmenter(obs_rep, act_rep, spec.obs_offset).apply(batch, index)
+    for i in range(48):
+        g = int(index[i])
+        want_obs = spec.transform_obs(group, g, batch.obs[i].double().numpy())
+        want_next = spec.transform_obs(group, g, batch.next_obs[i].double().numpy())
+        want_act = spec.transform_action(group, g, batch.action[i].double().numpy())
+        np.testing.assert_allclose(out.obs[i].numpy(), want_obs, atol=ATOL)
+        np.testing.assert_allclose(out.next_obs[i].numpy(), want_next, atol=ATOL)
+        np.testing.assert_allclose(out.action[i].numpy(), want_act, atol=ATOL)
+
+
+def test_random_augmentation_draws_elements_from_the_generator():
+    spec, group, obs_rep, act_rep = spec_reps("Reacher-v5")
+    batch = random_batch(10, 2, n=512)
+    out = augment_batch(batch, obs_rep, act_rep, spec.obs_offset, torch.Generator().manual_seed(1))
+    index = torch.randint(0, 16, (512,), generator=torch.Generator().manual_seed(1))
+    want = Augmenter(obs_rep, act_rep, spec.obs_offset).apply(batch, index)
+    assert all(torch.equal(x, y) for x, y in zip(out, want))
+    kept = (out.obs == batch.obs).all(1)  # the identity is one of the 16 elements
+    assert 0 < int(kept.sum()) < 512
+
+
+def test_augmentation_moves_about_the_offset():
+    _, group, obs_rep, act_rep = spec_reps("InvertedPendulum-v5")
+    offset = np.array([0.5, 0.0, 0.0, 0.0])
+    batch = random_batch(4, 1, n=2)._replace(obs=torch.tensor([[0.5, 0.1, 0.2, 0.3]] * 2))
+    mirror = torch.full((2,), 1 - group.identity_index)
+    out = Augmenter(obs_rep, act_rep, offset).apply(batch, mirror)
+    assert torch.allclose(out.obs[0], torch.tensor([0.5, -0.1, -0.2, -0.3]))
+
+
+def test_augmenter_errors():
+    _, _, obs_rep, act_rep = spec_reps("InvertedPendulum-v5")
+    with pytest.raises(ValueError, match="offset"):
+        Augmenter(obs_rep, act_rep, np.zeros(3))
+    with pytest.raises(ValueError, match="permutation"):
+        Augmenter(obs_rep, act_rep)(random_batch(4, None))
+    g = Group.dihedral(4)
+    with pytest.raises(ValueError, match="same group"):
+        Augmenter(obs_rep, reps.standard(g))
+
+
+# ----------------------------------------------------------------------------- agents
+
+
+def test_squashed_log_prob_matches_torch_distributions():
+    torch.manual_seed(0)
+    mean, log_std = torch.randn(1000, 2) * 0.5, torch.randn(1000, 2) * 0.3 - 0.5
+    scale, shift = torch.tensor([3.0, 0.5]), torch.tensor([0.0, 1.0])
+    a, logp = squashed_sample(mean, log_std, scale, shift)
+    dist = torch.distributions.TransformedDistribution(
+        torch.distributions.Independent(torch.distributions.Normal(mean, log_std.exp()), 1),
+        [torch.distributions.TanhTransform(), torch.distributions.AffineTransform(shift, scale)],
+    )
+    inside = ((a - shift) / scale).abs().amax(-1) < 0.999  # atanh is ill-conditioned at the edge
+    assert inside.float().mean() > 0.9
+    assert torch.allclose(logp[inside], dist.log_prob(a)[inside], atol=2e-3)
+    assert ((a >= shift - scale) & (a <= shift + scale)).all()
+
+
+@pytest.mark.parametrize("env_id", ["InvertedPendulum-v5", "Reacher-v5"])
+def test_equivariant_sac_is_equivariant(env_id):
+    spec, group, obs_rep, act_rep = spec_reps(env_id)
+    d_act = act_rep.size
+    offset = np.linspace(-0.3, 0.4, obs_rep.size)  # a non-zero origin exercises the centring
+    torch.manual_seed(0)
+    agent = SAC("equivariant", obs_rep, act_rep, -np.ones(d_act), np.ones(d_act),
+                offset=offset)
+    s = torch.randn(32, obs_rep.size, dtype=torch.float64)
+    mats_obs, mats_act = obs_rep.matrices, act_rep.matrices
+    with torch.no_grad():
+        a = torch.randn(32, d_act)
+        for g in range(group.order):
+            gs = torch.as_tensor(offset) + (s - torch.as_tensor(offset)) @ mats_obs[g].T
+            ga = a @ mats_act[g].float().T
+            want = agent.greedy(s.numpy()) @ mats_act[g].numpy().T  # (32, d_act) at once
+            assert np.abs(want).max() > 1e-3  # not the trivially equivariant zero policy
+            np.testing.assert_allclose(agent.greedy(gs.numpy()), want, atol=ATOL)
+            q, gq = agent._q(agent.critics, s.float(), a), agent._q(agent.critics, gs.float(), ga)
+            assert torch.allclose(q, gq, atol=ATOL)
+            _, log_std = agent._policy(s.float())
+            _, g_log_std = agent._policy(gs.float())
+            assert torch.allclose(log_std @ mats_act[g].abs().float().T, g_log_std, atol=ATOL)
+
+
+def test_equivariant_sac_rejects_what_the_squash_cannot_keep():
+    _, _, obs_rep, act_rep = spec_reps("InvertedPendulum-v5")
+    with pytest.raises(ValueError, match="bounds"):
+        SAC("equivariant", obs_rep, act_rep, low=[-1.0], high=[2.0])
+    SAC("plain", obs_rep, act_rep, low=[-1.0], high=[2.0])  # no constraint on plain networks
+    g = Group.dihedral(8)
+    std = reps.standard(g)
+    with pytest.raises(ValueError, match="signed permutation"):
+        SAC("equivariant", std + std, std, low=[-1.0, -1.0], high=[1.0, 1.0])
+    with pytest.raises(ValueError, match="variant"):
+        SAC("mirror", obs_rep, act_rep, low=[-1.0], high=[1.0])
+
+
+def test_equivariant_dqn_permutes_q_values():
+    _, group, obs_rep, act_rep = spec_reps("CartPole-v1")
+    torch.manual_seed(0)
+    agent = DQN("equivariant", obs_rep, act_rep)
+    s = torch.randn(64, 4)
+    with torch.no_grad():
+        assert torch.allclose(agent.q(-s), agent.q(s).flip(-1), atol=ATOL)
+        assert not torch.allclose(agent.q(s), agent.q(s).flip(-1), atol=1e-3)
+    assert all(agent.greedy(-x.numpy()) == 1 - agent.greedy(x.numpy()) for x in s[:8])
+
+
+def test_dqn_epsilon_schedule():
+    _, _, obs_rep, act_rep = spec_reps("CartPole-v1")
+    agent = DQN("plain", obs_rep, act_rep)
+    assert agent.epsilon(0) == 1.0 and agent.epsilon(5000) == pytest.approx(0.02)
+    assert agent.epsilon(2500) == pytest.approx(0.51)
+    assert agent.epsilon(10**6) == pytest.approx(0.02)
+
+
+# ----------------------------------------------------------------------------- log
+
+
+def test_csv_log_is_readable_before_close(tmp_path):
+    log = CsvLog(tmp_path / "log.csv")
+    log.write(step=0, episode=0, eval_return=1.5, wall_time=0.1)
+    log.write(step=10, episode=2, eval_return=3.0, train_return=2.0, wall_time=0.2)
+    data = read_log(tmp_path / "log.csv")  # an interrupted run leaves this much on disk
+    assert data["step"].tolist() == [0, 10] and data["eval_return"].tolist() == [1.5, 3.0]
+    assert math.isnan(data["train_return"][0])
+    with pytest.raises(ValueError, match="unknown log columns"):
+        log.write(step=1, loss=0.3)
+    log.close()
+
+
+def test_steps_to_threshold_and_area():
+    steps, returns = np.array([0, 100, 200, 300]), np.array([0.0, 5.0, 10.0, 10.0])
+    assert steps_to_threshold(steps, returns, 10.0) == 200
+    assert steps_to_threshold(steps, returns, 11.0) is None
+    assert area_under_curve(steps, returns, 300) == pytest.approx((2.5 + 7.5 + 10) * 100 / 300)
+    assert area_under_curve(steps, returns, 600) == pytest.approx((2000 + 3000) / 600)
+
+
+# ----------------------------------------------------------------------------- train
+
+TINY = dict(steps=300, eval_every=100, eval_episodes=2, progress=False, learning_starts=100)
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.parametrize("env_id", ["InvertedPendulum-v5", "CartPole-v1"])
+def test_tiny_run_writes_a_readable_log_and_a_seed_reproduces_it(tmp_path, env_id, variant):
+    result = train(env_id, variant, seed=1, out=tmp_path / "a", **TINY)
+    again = train(env_id, variant, seed=1, out=tmp_path / "b", **TINY)
+    log, log2 = read_log(tmp_path / "a" / "log.csv"), read_log(tmp_path / "b" / "log.csv")
+    assert log["step"].tolist() == [0, 100, 200, 300]
+    np.testing.assert_array_equal(log["eval_return"], result.eval_returns)
+    for col in ("step", "episode", "eval_return", "eval_std", "train_return"):
+        np.testing.assert_array_equal(log[col], log2[col], err_msg=col)
+    for name, net in result.agent.networks().items():  # the trained weights too, bit for bit
+        other = again.agent.networks()[name].state_dict()
+        assert all(torch.equal(v, other[k]) for k, v in net.state_dict().items()), name
+    config = json.loads((tmp_path / "a" / "config.json").read_text())
+    assert config["agent"] == variant and config["seed"] == 1
+    assert config["hparams"]["learning_starts"] == 100 and config["group_order"] == 2
+    with open(tmp_path / "a" / "log.csv") as f:
+        assert f.readline().strip().split(",") == list(COLUMNS)
+    assert result.ms_per_step > 0 and result.agent.variant == variant
+
+
+def test_different_seeds_give_different_runs():
+    a = train("CartPole-v1", "plain", seed=0, **TINY)
+    b = train("CartPole-v1", "plain", seed=2, **TINY)
+    assert [r["episode"] for r in a.rows] != [r["episode"] for r in b.rows] or not np.array_equal(
+        a.eval_returns, b.eval_returns)
+
+
+def test_train_keeps_the_callers_thread_count():
+    threads = torch.get_num_threads()
+    train("CartPole-v1", "plain", steps=5, eval_every=5, eval_episodes=1, progress=False)
+    assert torch.get_num_threads() == threads
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(agent="mirror"), "agent"),
+        (dict(env_id="Pong-v5"), "env_id"),
+        (dict(env_id=3), "env_id"),
+        (dict(steps=0), "steps"),
+        (dict(steps=10.5), "steps"),
+        (dict(seed=-1), "seed"),
+        (dict(eval_every=0), "eval_every"),
+        (dict(eval_episodes=0), "eval_episodes"),
+        (dict(group="C2"), "group"),
+        (dict(lr=-1.0), "lr"),
+        (dict(hidden=64), "hidden"),
+        (dict(target_every=10), "unknown hyper-parameter"),  # a DQN field, not SAC's
+    ],
+    ids=lambda v: v if isinstance(v, str) else "-".join(map(str, v)),
+)
+def test_train_rejects_bad_arguments(kwargs, match):
+    args = dict(env_id="InvertedPendulum-v5", agent="plain", steps=10, progress=False)
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=match):
+        train(**args)
+
+
+def test_train_refuses_a_non_empty_out(tmp_path):
+    (tmp_path / "old.csv").write_text("x\n")
+    with pytest.raises(ValueError, match="out"):
+        train("CartPole-v1", "plain", steps=5, out=tmp_path, progress=False)

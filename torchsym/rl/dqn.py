@@ -1,0 +1,153 @@
+"""Double DQN (van Hasselt et al. 2016) with a plain, equivariant or augmenting variant.
+
+One update on a batch :math:`(s, a, r, s', d)`, online network :math:`Q`, target :math:`\\bar Q`:
+
+.. math:: y = r + \\gamma (1 - d)\\, \\bar Q\\big(s', \\arg\\max_b Q(s', b)\\big), \\qquad
+          L = \\mathrm{Huber}(Q(s, a) - y),
+
+with :math:`\\bar Q \\leftarrow Q` every ``target_every`` updates and
+:math:`\\varepsilon`-greedy exploration, :math:`\\varepsilon` linear from ``eps_start`` to
+``eps_end`` over ``eps_steps`` environment steps.
+
+Variants (same hyper-parameters): ``plain`` (an MLP), ``equivariant``
+(:class:`~torchsym.models.EquivariantQNetwork`, :math:`Q(g \\cdot s) = P(g)\\, Q(s)`), ``augment``
+(the MLP, each sampled batch mapped by random group elements, :mod:`torchsym.rl.augment`).
+Observations are centred by the symmetry origin before the network in all variants.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from torchsym.groups.representations import Representation
+from torchsym.models import EquivariantQNetwork
+from torchsym.rl.augment import Augmenter
+from torchsym.rl.networks import VARIANTS, hidden_widths, mlp
+from torchsym.rl.replay import Batch
+
+__all__ = ["DQN", "DQNConfig"]
+
+
+@dataclass
+class DQNConfig:
+    """Double-DQN hyper-parameters (shared by every variant).
+
+    Attributes:
+        hidden: hidden widths (rounded up to multiples of ``|G|``).
+        lr: Adam learning rate.
+        gamma: discount.
+        target_every: updates between copies of the online network into the target.
+        eps_start, eps_end, eps_steps: linear exploration schedule over environment steps.
+        max_grad_norm: gradient-norm clip.
+        batch_size: transitions per update.
+        buffer_size: replay capacity.
+        learning_starts: uniformly random actions (and no updates) for this many steps.
+        updates_per_step: gradient updates per environment step after ``learning_starts``.
+    """
+
+    hidden: tuple[int, ...] = (128, 128)
+    lr: float = 1e-3
+    gamma: float = 0.99
+    target_every: int = 200
+    eps_start: float = 1.0
+    eps_end: float = 0.02
+    eps_steps: int = 5000
+    max_grad_norm: float = 10.0
+    batch_size: int = 64
+    buffer_size: int = 50_000
+    learning_starts: int = 1000
+    updates_per_step: int = 1
+
+
+class DQN:
+    """A Double-DQN agent on one discrete action space of ``|A|`` actions.
+
+    Args:
+        variant: ``"plain"``, ``"equivariant"`` or ``"augment"``.
+        obs_rep: representation of the symmetry group on the observation, size ``d_obs``.
+        act_rep: a permutation representation of the same group on the ``|A|`` actions.
+        config: hyper-parameters.
+        offset: ``(d_obs,)`` symmetry origin (``None``: zeros).
+        seed: seeds the exploration and augmentation generators (network init uses torch's
+            global generator: seed it before).
+
+    Methods take numpy observations ``(d_obs,)`` and give integer actions.
+    """
+
+    def __init__(
+        self,
+        variant: str,
+        obs_rep: Representation,
+        act_rep: Representation,
+        config: DQNConfig | None = None,
+        offset=None,
+        seed: int = 0,
+    ):
+        if variant not in VARIANTS:
+            raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+        self.variant = variant
+        self.config = cfg = config or DQNConfig()
+        group = obs_rep.group
+        self.n_actions = act_rep.size
+        hidden = hidden_widths(cfg.hidden, group.order)
+        if variant == "equivariant":
+            self.q = EquivariantQNetwork(group, obs_rep, act_rep, hidden)
+        else:
+            self.q = mlp(obs_rep.size, self.n_actions, hidden)
+        self.target = copy.deepcopy(self.q).requires_grad_(False)
+        self.opt = torch.optim.Adam(self.q.parameters(), lr=cfg.lr)
+        self.offset = torch.zeros(obs_rep.size) if offset is None else torch.as_tensor(
+            np.asarray(offset, dtype=np.float32))
+        self.augmenter = Augmenter(obs_rep, act_rep, offset) if variant == "augment" else None
+        self.generator = torch.Generator().manual_seed(int(seed))
+        self.rng = np.random.default_rng(int(seed))
+        self.updates = 0
+
+    def networks(self) -> dict[str, nn.Module]:
+        """The trained networks, by name."""
+        return {"q": self.q}
+
+    def epsilon(self, step: int) -> float:
+        """Exploration rate at environment step ``step``."""
+        cfg = self.config
+        frac = min(1.0, step / max(1, cfg.eps_steps))
+        return cfg.eps_start + frac * (cfg.eps_end - cfg.eps_start)
+
+    @torch.no_grad()
+    def greedy(self, obs: np.ndarray) -> int:
+        """:math:`\\arg\\max_a Q(s, a)`."""
+        q = self.q(torch.as_tensor(obs, dtype=torch.float32) - self.offset)
+        return int(q.argmax())
+
+    def explore(self, obs: np.ndarray, step: int) -> int:
+        """:math:`\\varepsilon`-greedy action at environment step ``step``."""
+        if self.rng.random() < self.epsilon(step):
+            return int(self.rng.integers(self.n_actions))
+        return self.greedy(obs)
+
+    def update(self, batch: Batch) -> dict[str, torch.Tensor]:
+        """One gradient step (and a target copy every ``target_every``); the detached loss."""
+        if self.augmenter is not None:
+            batch = self.augmenter(batch, self.generator)
+        cfg = self.config
+        s, s2 = batch.obs - self.offset, batch.next_obs - self.offset
+        with torch.no_grad():
+            best = self.q(s2).argmax(-1, keepdim=True)
+            next_q = self.target(s2).gather(-1, best).squeeze(-1)
+            y = batch.reward + cfg.gamma * (1.0 - batch.terminated) * next_q
+        q = self.q(s).gather(-1, batch.action[:, None]).squeeze(-1)
+        loss = F.smooth_l1_loss(q, y)
+        self.opt.zero_grad(set_to_none=True)
+        loss.backward()
+        nn.utils.clip_grad_norm_(self.q.parameters(), cfg.max_grad_norm)
+        self.opt.step()
+        self.updates += 1
+        if self.updates % cfg.target_every == 0:
+            self.target.load_state_dict(self.q.state_dict())
+        return {"q_loss": loss.detach()}

@@ -1,0 +1,80 @@
+"""Stepping one gymnasium environment into a replay buffer, and evaluating a policy.
+
+A single environment from ``gymnasium.make`` does not reset itself: :class:`EnvLoop` resets it
+when an episode ends (``terminated or truncated``). The transition stored for the last step
+holds the true final observation as ``next_obs`` and its own ``terminated`` flag, so a
+time-limit truncation is stored with ``terminated=False`` and the next episode starts from the
+reset observation, which is never stored as a ``next_obs``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from torchsym.rl.replay import ReplayBuffer
+
+__all__ = ["EnvLoop", "evaluate"]
+
+
+class EnvLoop:
+    """Runs one environment, one transition at a time, into a :class:`ReplayBuffer`.
+
+    Args:
+        env: a gymnasium environment (not a vector environment).
+        buffer: where transitions go.
+        seed: seeds the first ``env.reset`` and ``env.action_space`` (random actions); later
+            resets continue the environment's own generator, so a seed fixes every episode.
+
+    Attributes:
+        obs: the current observation, ``(d_obs,)``.
+        episodes: episodes finished so far.
+    """
+
+    def __init__(self, env, buffer: ReplayBuffer, seed: int):
+        self.env = env
+        self.buffer = buffer
+        self.obs, _ = env.reset(seed=int(seed))
+        env.action_space.seed(int(seed))
+        self.episodes = 0
+        self._return = 0.0
+
+    def step(self, action) -> float | None:
+        """Take ``action``, store the transition; the episode's return if it just ended."""
+        next_obs, reward, terminated, truncated, _ = self.env.step(action)
+        self.buffer.add(self.obs, action, reward, next_obs, terminated)
+        self._return += float(reward)
+        if not (terminated or truncated):
+            self.obs = next_obs
+            return None
+        finished, self._return = self._return, 0.0
+        self.episodes += 1
+        self.obs, _ = self.env.reset()
+        return finished
+
+
+def evaluate(env, policy: Callable[[np.ndarray], object], episodes: int, seed: int) -> np.ndarray:
+    """Returns of ``episodes`` full episodes of ``policy``, episode ``k`` reset with ``seed + k``.
+
+    The same ``seed`` gives the same start states, so successive evaluations during training
+    differ only by the policy.
+
+    Args:
+        env: a gymnasium environment kept for evaluation only.
+        policy: ``(d_obs,)`` observation -> action, usually deterministic.
+        episodes: number of episodes.
+        seed: seed of the first episode's reset.
+
+    Returns:
+        ``(episodes,)`` float64 undiscounted returns.
+    """
+    returns = np.zeros(episodes)
+    for k in range(episodes):
+        obs, _ = env.reset(seed=int(seed) + k)
+        done = False
+        while not done:
+            obs, reward, terminated, truncated, _ = env.step(policy(obs))
+            returns[k] += float(reward)
+            done = terminated or truncated
+    return returns

@@ -1,0 +1,309 @@
+"""``train(env_id, agent)``: one seeded run of SAC (Box actions) or DQN (discrete actions).
+
+The symmetry comes from the environment's spec (:func:`torchsym.envs.specs.get_spec`): its group
+(``spec.default_group()`` unless ``group`` is given), the representations on observation and
+action, and the symmetry origin ``spec.obs_offset``. Every variant gets the same
+hyper-parameters (:data:`DEFAULTS` for the environment, overridden by ``**hparams``).
+
+Seeding: ``seed`` sets torch's global generator (network init, policy noise), the replay and
+augmentation generators, the exploration generator, the first ``env.reset`` and
+``env.action_space``; the evaluation environment resets episode ``k`` of every evaluation with
+``EVAL_SEED + 1000 * seed + k``. The same seed reproduces a run exactly (one CPU thread).
+
+Example:
+    >>> result = train("CartPole-v1", "equivariant", steps=20_000, progress=False)  # doctest: +SKIP
+    >>> result.steps_to_threshold(475)  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from torchsym.groups.group import Group
+from torchsym.rl.dqn import DQN, DQNConfig
+from torchsym.rl.log import CsvLog, area_under_curve, steps_to_threshold
+from torchsym.rl.networks import VARIANTS
+from torchsym.rl.replay import ReplayBuffer
+from torchsym.rl.rollout import EnvLoop, evaluate
+from torchsym.rl.sac import SAC, SACConfig
+
+__all__ = ["DEFAULTS", "EVAL_SEED", "TrainResult", "train"]
+
+EVAL_SEED = 1_000_000
+"""Offset of the evaluation environment's seeds (away from the training seeds)."""
+
+DEFAULTS: dict[str, dict] = {
+    # Tuned on the plain agent only, used by every variant. Plain, seeds 0-1 (0-3 for CartPole),
+    # first evaluation at the threshold: InvertedPendulum 950 at 11k / 15k steps; CartPole 475
+    # at 20k / 18k / 12k / 19k; Reacher -6 (50 episodes) at 8k / 10k.
+    "InvertedPendulum-v5": dict(hidden=(64, 64), lr=1e-3, batch_size=256, learning_starts=1000),
+    "CartPole-v1": dict(hidden=(128, 128), lr=1e-3, batch_size=64, target_every=200,
+                        eps_steps=5000, learning_starts=1000),
+    "Reacher-v5": dict(hidden=(128, 128), lr=1e-3, batch_size=256, learning_starts=1000),
+}
+"""Hyper-parameters per environment (the rest from :class:`SACConfig` / :class:`DQNConfig`)."""
+
+
+@dataclass
+class TrainResult:
+    """The learning curve and summary of one run.
+
+    Attributes:
+        steps: ``(E,)`` environment steps of the evaluations (0 first, ``steps`` last).
+        eval_returns: ``(E,)`` mean evaluation returns.
+        rows: the log rows (:data:`torchsym.rl.log.COLUMNS`).
+        config: what ``out/config.json`` holds.
+        wall_time: seconds for the whole run; train_time: the same without evaluations.
+        agent: the trained :class:`~torchsym.rl.SAC` or :class:`~torchsym.rl.DQN`.
+    """
+
+    steps: np.ndarray
+    eval_returns: np.ndarray
+    rows: list[dict]
+    config: dict
+    wall_time: float
+    train_time: float
+    agent: object = field(repr=False, default=None)
+
+    @property
+    def ms_per_step(self) -> float:
+        """Training milliseconds per environment step (acting, storing, updating)."""
+        return 1e3 * self.train_time / max(1, self.config["steps"])
+
+    def steps_to_threshold(self, threshold: float) -> int | None:
+        """First evaluation step whose return is ``>= threshold``; ``None`` if never."""
+        return steps_to_threshold(self.steps, self.eval_returns, threshold)
+
+    def auc(self, budget: int | None = None) -> float:
+        """Mean evaluation return over ``[0, budget]`` (default: the whole run)."""
+        return area_under_curve(self.steps, self.eval_returns, budget or self.config["steps"])
+
+
+# ----------------------------------------------------------------------------- validation
+
+
+def _int(value, name: str, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise ValueError(f"{name} must be an int >= {low}, got {value!r}")
+    return int(value)
+
+
+def _get_spec(env_id):
+    if not isinstance(env_id, str):
+        raise ValueError(f"env_id must be an environment id string, got {env_id!r}")
+    from torchsym.envs.specs import get_spec
+
+    try:
+        return get_spec(env_id)
+    except (KeyError, ValueError) as exc:
+        raise ValueError(f"env_id {env_id!r} has no symmetry spec: {exc}") from None
+
+
+def _config(discrete: bool, env_id: str, hparams: Mapping):
+    cls = DQNConfig if discrete else SACConfig
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(hparams) - names)
+    if unknown:
+        raise ValueError(
+            f"unknown hyper-parameter(s) {unknown} for {cls.__name__.removesuffix('Config')} on "
+            f"{env_id}; valid: {sorted(names)}"
+        )
+    cfg = cls(**{**DEFAULTS.get(env_id, {}), **hparams})
+    for name in ("batch_size", "buffer_size", "updates_per_step"):
+        _int(getattr(cfg, name), name, 1)
+    _int(cfg.learning_starts, "learning_starts", 0)
+    if not (isinstance(cfg.lr, (int, float)) and cfg.lr > 0):
+        raise ValueError(f"lr must be a number > 0, got {cfg.lr!r}")
+    if not (isinstance(cfg.gamma, (int, float)) and 0 <= cfg.gamma <= 1):
+        raise ValueError(f"gamma must be a number in [0, 1], got {cfg.gamma!r}")
+    if not isinstance(cfg.hidden, (tuple, list)) or not cfg.hidden:
+        raise ValueError(f"hidden must be a non-empty tuple of widths, got {cfg.hidden!r}")
+    cfg.hidden = tuple(_int(w, "hidden width", 1) for w in cfg.hidden)
+    return cfg
+
+
+def _prepare_out(out) -> Path | None:
+    if out is None:
+        return None
+    out = Path(out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise ValueError(f"out {str(out)!r} already exists and is not an empty folder; "
+                         f"choose a new folder or delete it")
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+# ----------------------------------------------------------------------------- train
+
+
+def train(
+    env_id: str,
+    agent: str = "equivariant",
+    steps: int = 20_000,
+    seed: int = 0,
+    out: str | Path | None = None,
+    group: Group | None = None,
+    eval_every: int = 1000,
+    eval_episodes: int = 10,
+    progress: bool = True,
+    **hparams,
+) -> TrainResult:
+    """Train one agent on one environment and return its learning curve.
+
+    Args:
+        env_id: a gymnasium id with a symmetry spec (``"InvertedPendulum-v5"``,
+            ``"CartPole-v1"``, ``"Reacher-v5"``, ...).
+        agent: ``"plain"``, ``"equivariant"`` or ``"augment"`` (see :mod:`torchsym.rl.sac`).
+        steps: environment steps.
+        seed: seed of everything in the run (see the module docstring).
+        out: a new (or empty) folder for ``log.csv`` (one row per evaluation, flushed) and
+            ``config.json``; ``None`` writes nothing.
+        group: the symmetry group (default ``spec.default_group()``).
+        eval_every: steps between evaluations (also one at step 0 and one at the end).
+        eval_episodes: episodes per evaluation (deterministic policy, separate environment).
+        progress: show a tqdm progress bar.
+        **hparams: fields of :class:`~torchsym.rl.SACConfig` (Box actions) or
+            :class:`~torchsym.rl.DQNConfig` (discrete actions).
+
+    Returns:
+        A :class:`TrainResult`.
+    """
+    if agent not in VARIANTS:
+        raise ValueError(f"agent must be one of {VARIANTS}, got {agent!r}")
+    steps = _int(steps, "steps", 1)
+    seed = _int(seed, "seed", 0)
+    eval_every = _int(eval_every, "eval_every", 1)
+    eval_episodes = _int(eval_episodes, "eval_episodes", 1)
+    if not isinstance(progress, bool):
+        raise ValueError(f"progress must be a bool, got {progress!r}")
+    if group is not None and not isinstance(group, Group):
+        raise ValueError(f"group must be a torchsym Group or None, got {type(group).__name__}")
+    spec = _get_spec(env_id)
+    cfg = _config(bool(spec.discrete), env_id, hparams)
+    group = spec.default_group() if group is None else group
+    obs_rep, act_rep = spec.representations(group)
+    out = _prepare_out(out)
+
+    import gymnasium as gym
+
+    env, eval_env = gym.make(env_id), gym.make(env_id)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        _check_spaces(env, env_id, obs_rep, act_rep, bool(spec.discrete))
+        torch.manual_seed(seed)
+        learner = _make_agent(agent, env, spec, obs_rep, act_rep, cfg, seed)
+        config = {
+            "env_id": env_id, "agent": agent, "steps": steps, "seed": seed,
+            "group": group.name, "group_order": group.order,
+            "eval_every": eval_every, "eval_episodes": eval_episodes,
+            "eval_seed": EVAL_SEED + 1000 * seed,
+            "algorithm": "DQN" if spec.discrete else "SAC",
+            "hparams": dataclasses.asdict(cfg),
+            "parameters": {k: sum(p.numel() for p in m.parameters())
+                           for k, m in learner.networks().items()},
+            "torch": torch.__version__,
+        }
+        if out is not None:
+            (out / "config.json").write_text(json.dumps(config, indent=2) + "\n")
+        return _loop(env, eval_env, learner, config, cfg, out, progress)
+    finally:
+        torch.set_num_threads(threads)
+        env.close()
+        eval_env.close()
+
+
+def _check_spaces(env, env_id: str, obs_rep, act_rep, discrete: bool) -> None:
+    import gymnasium as gym
+
+    obs_space, act_space = env.observation_space, env.action_space
+    if not isinstance(obs_space, gym.spaces.Box) or obs_space.shape != (obs_rep.size,):
+        raise ValueError(
+            f"env_id {env_id!r}: observation space {obs_space} does not match the spec's "
+            f"obs_rep of size {obs_rep.size} (train needs a flat Box observation)"
+        )
+    kind = gym.spaces.Discrete if discrete else gym.spaces.Box
+    size = act_space.n if discrete else act_space.shape
+    if not isinstance(act_space, kind) or size != (act_rep.size if discrete else (act_rep.size,)):
+        raise ValueError(
+            f"env_id {env_id!r}: action space {act_space} does not match the spec's act_rep "
+            f"of size {act_rep.size}"
+        )
+
+
+def _make_agent(variant, env, spec, obs_rep, act_rep, cfg, seed):
+    offset = np.asarray(spec.obs_offset, dtype=np.float64)
+    if spec.discrete:
+        return DQN(variant, obs_rep, act_rep, cfg, offset=offset, seed=seed)
+    space = env.action_space
+    return SAC(variant, obs_rep, act_rep, space.low, space.high, cfg, offset=offset, seed=seed)
+
+
+def _loop(env, eval_env, agent, config: dict, cfg, out: Path | None, progress: bool) -> TrainResult:
+    """Act, store, update; evaluate every ``eval_every`` steps into the log."""
+    from tqdm.auto import tqdm
+
+    steps, seed, eval_every = config["steps"], config["seed"], config["eval_every"]
+    buffer = ReplayBuffer(cfg.buffer_size, env.observation_space.shape[0],
+                          None if config["algorithm"] == "DQN" else env.action_space.shape[0],
+                          seed=seed)
+    loop = EnvLoop(env, buffer, seed)
+
+    def run_eval() -> np.ndarray:
+        nets = list(agent.networks().values())
+        for net in nets:
+            net.eval()  # equivariant layers cache their expanded weights in eval mode
+        try:
+            return evaluate(eval_env, agent.greedy, config["eval_episodes"], config["eval_seed"])
+        finally:
+            for net in nets:
+                net.train()
+
+    log = CsvLog(out / "log.csv" if out is not None else None)
+    bar = tqdm(total=steps, disable=not progress, leave=False,
+               desc=f"{config['env_id']} {config['agent']} seed={seed}")
+    start = time.perf_counter()
+    eval_time, recent, last_t, last_step = 0.0, [], start, 0
+    try:
+        for step in range(steps + 1):
+            if step % eval_every == 0 or step == steps:
+                t0 = time.perf_counter()
+                returns = run_eval()
+                now = time.perf_counter()
+                eval_time += now - t0
+                log.write(step=step, episode=loop.episodes, eval_return=float(returns.mean()),
+                          eval_std=float(returns.std()),
+                          train_return=float(np.mean(recent)) if recent else None,
+                          wall_time=now - start,
+                          steps_per_s=(step - last_step) / max(1e-9, t0 - last_t))
+                recent, last_t, last_step = [], now, step
+                bar.set_postfix(eval_return=f"{returns.mean():.1f}")
+            if step == steps:
+                break
+            if step < cfg.learning_starts:
+                action = env.action_space.sample()
+            else:
+                action = agent.explore(loop.obs, step)
+            finished = loop.step(action)
+            if finished is not None:
+                recent.append(finished)
+            if step + 1 >= cfg.learning_starts:
+                for _ in range(cfg.updates_per_step):
+                    agent.update(buffer.sample(cfg.batch_size))
+            if (step + 1) % 100 == 0:
+                bar.update(100)
+    finally:
+        bar.close()
+        log.close()
+    wall = time.perf_counter() - start
+    curve_steps = np.array([r["step"] for r in log.rows])
+    curve = np.array([r["eval_return"] for r in log.rows])
+    return TrainResult(curve_steps, curve, log.rows, config, wall, wall - eval_time, agent)

@@ -110,3 +110,25 @@ def test_verify_errors():
         main(["verify", "Reacher-v5", "--group", "nope.json"])
     with pytest.raises(SystemExit, match="no symmetry spec for env_id 'Hopper-v5'"):
         main(["verify", "Hopper-v5"])
+
+
+def test_train_writes_a_readable_log(tmp_path, capsys):
+    import csv
+
+    out = tmp_path / "run"
+    assert main(["train", "CartPole-v1", "--agent", "equivariant", "--steps", "300", "--eval-every",
+                 "100", "--eval-episodes", "2", "--quiet", "--out", str(out)]) == 0
+    assert "ms per step" in capsys.readouterr().out
+    rows = list(csv.DictReader((out / "log.csv").open()))
+    assert [int(r["step"]) for r in rows] == [0, 100, 200, 300]
+    config = json.loads((out / "config.json").read_text())
+    assert config["env_id"] == "CartPole-v1"
+    with pytest.raises(SystemExit, match="already exists and is not an empty folder"):
+        main(["train", "CartPole-v1", "--steps", "10", "--quiet", "--out", str(out)])
+
+
+def test_train_errors():
+    with pytest.raises(SystemExit, match="no symmetry spec for env_id 'Hopper-v5'"):
+        main(["train", "Hopper-v5", "--quiet"])
+    with pytest.raises(SystemExit, match="steps must be an int >= 1, got 0"):
+        main(["train", "CartPole-v1", "--steps", "0", "--quiet"])

@@ -133,6 +133,34 @@ def _verify(args) -> int:
     return 0 if report.passed else 1
 
 
+def _train(args) -> int:
+    from .rl import train
+
+    out = Path(args.out) if args.out else None  # train() refuses a used folder itself
+    try:
+        group = None
+        if args.group is not None:
+            from . import Group
+
+            path = Path(args.group)
+            if not path.exists():
+                raise SystemExit(f"torchsym: error: no such group file: {path}")
+            group = Group.load(path)
+            if not group.is_finite:
+                group = group.discretize(args.discretize)
+        result = train(args.env_id, args.agent, steps=args.steps, seed=args.seed, out=out,
+                       group=group, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
+                       progress=not args.quiet)
+    except (ValueError, TypeError, ImportError) as exc:
+        raise SystemExit(f"torchsym: error: {exc}")
+    print(f"{args.env_id} {args.agent} seed {args.seed}: {args.steps} steps, "
+          f"final evaluation return {result.eval_returns[-1]:.2f}, mean over the run "
+          f"{result.auc():.2f}, {result.ms_per_step:.2f} ms per step")
+    if out is not None:
+        print(f"wrote {out / 'log.csv'} and {out / 'config.json'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .datasets import DEMOS
 
@@ -179,6 +207,24 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--out", default=None, help="folder to write verify.json and verify.png into")
     v.add_argument("--force", action="store_true", help="allow writing into a non-empty --out folder")
     v.set_defaults(func=_verify)
+
+    t = sub.add_parser("train", help="train SAC (Box actions) or DQN (CartPole) with or without the symmetry",
+                       description="One seeded run; the same hyper-parameters for every --agent.")
+    t.add_argument("env_id", metavar="ENV_ID", help="InvertedPendulum-v5, CartPole-v1 or Reacher-v5")
+    t.add_argument("--agent", choices=("equivariant", "plain", "augment"), default="equivariant",
+                   help="equivariant networks (default), plain MLPs, or plain MLPs trained on "
+                        "replay batches mapped by random group elements")
+    t.add_argument("--steps", type=int, default=20_000, help="environment steps (default 20000)")
+    t.add_argument("--seed", type=int, default=0, help="seed of the whole run (default 0)")
+    t.add_argument("--group", default=None,
+                   help="a group.json (from `torchsym discover --out`); default: the env spec's group")
+    t.add_argument("--discretize", type=int, default=8,
+                   help="a continuous group is replaced by this many rotations (and mirrors), default 8")
+    t.add_argument("--eval-every", type=int, default=1000, help="steps between evaluations (default 1000)")
+    t.add_argument("--eval-episodes", type=int, default=10, help="episodes per evaluation (default 10)")
+    t.add_argument("--quiet", action="store_true", help="no progress bar")
+    t.add_argument("--out", default=None, help="a new folder for log.csv (one row per evaluation) and config.json")
+    t.set_defaults(func=_train)
     return ap
 
 

@@ -78,7 +78,10 @@ def run_one(out: str, env_id: str, variant: str, seed: int, task: dict) -> dict:
     folder = run_dir(Path(out), env_id, variant, seed)
     if folder.exists():  # a run killed before its result.json: start it again
         shutil.rmtree(folder)
-    r = train(env_id, variant, steps=task["budget"], seed=seed, out=folder,
+    from torchsym import Group
+
+    group = Group.load(group_path(Path(out), env_id))
+    r = train(env_id, variant, steps=task["budget"], seed=seed, out=folder, group=group,
               eval_every=task["eval_every"], eval_episodes=task["eval_episodes"], progress=False)
     result = {
         "env_id": env_id, "variant": variant, "seed": seed, "task": task,
@@ -92,6 +95,52 @@ def run_one(out: str, env_id: str, variant: str, seed: int, task: dict) -> dict:
     tmp.write_text(json.dumps(result) + "\n")
     tmp.replace(folder / "result.json")
     return result
+
+
+def group_path(out: Path, env_id: str) -> Path:
+    return out / "groups" / f"{env_id}.json"
+
+
+def benchmark_group(out: Path, env_id: str):
+    """The largest group discovery finds and the dynamics check confirms, saved for the runs.
+
+    Reacher: discovery on a kinematic fingertip buffer (O(2)), discretised to D8; the pendulum:
+    discovery on an exploration buffer (the mirror x -> -x). CartPole has no Box action space for
+    the exploration actor, so its group is its spec's (push left <-> right). Each is then checked
+    against the simulator by ``torchsym.verify`` and only its confirmed subgroup is used.
+    """
+    import torchsym
+    from torchsym.envs.specs import get_spec
+
+    path = group_path(out, env_id)
+    if path.exists():
+        return torchsym.Group.load(path)
+    if env_id == "CartPole-v1":
+        group, how = get_spec(env_id).default_group(), "the spec's mirror"
+    else:
+        source = "kinematics" if env_id == "Reacher-v5" else "explore"
+        found = torchsym.discover(env_id, source=source, seed=0, progress=False).group
+        group = found.discretize(8) if not found.is_finite else found
+        how = f"discovered ({source} buffer): {found.name}" + (
+            f", discretised to {group.name}" if not found.is_finite else "")
+    spec = get_spec(env_id)
+    try:
+        report = torchsym.verify(env_id, group, progress=False)
+        confirmed = report.confirmed_group()
+    except ValueError as exc:  # the spec cannot lift it (e.g. a mirror off the cart's axis)
+        report = None
+        how += f"; REJECTED ({exc})"
+    if report is None or confirmed.order == 1:
+        group = spec.default_group()
+        how += f"; falling back to the spec's group {group.name}"
+        report = torchsym.verify(env_id, group, progress=False)
+        confirmed = report.confirmed_group()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    (path.parent / f"{env_id}.verify.txt").write_text(f"group: {how}\n{report}\n")
+    confirmed.save(path)
+    print(f"{env_id}: {how}; dynamics check confirms {confirmed.name} (order {confirmed.order})",
+          flush=True)
+    return confirmed
 
 
 def load_result(out: Path, env_id: str, variant: str, seed: int, task: Task) -> dict | None:
@@ -225,8 +274,10 @@ def summarise(out: Path, tasks: dict[str, Task], variants, quick: bool) -> str:
                 row.update({k: (list(map(float, c[k])) if isinstance(c[k], tuple) else float(c[k]))
                             for k in ("ratio", "ratio_ci", "auc_diff", "auc_diff_ci")})
             summary[env_id][v] = row
+            gp = group_path(out, env_id)
+            gname = json.loads(gp.read_text()).get("name", "?") if gp.exists() else "?"
             lines.append(
-                f"| {env_id} (thr {task.threshold:g}, budget {task.budget}) | {v} | "
+                f"| {env_id} ({gname}; thr {task.threshold:g}, budget {task.budget}) | {v} | "
                 f"{s['reached']}/{s['runs']} | {fmt_steps(s, task.budget)} | {ratio} | "
                 f"{s['median_auc']:.1f} | {dauc} | {s['ms_per_step']:.2f} | {s['parameters']} |"
             )
@@ -282,6 +333,8 @@ def main(argv=None) -> None:
     out = args.out or ROOT / "runs" / ("rl_sample_efficiency" + ("_quick" if args.quick else ""))
     out.mkdir(parents=True, exist_ok=True)
     if not args.summarise:
+        for env_id in tasks:
+            benchmark_group(out, env_id)
         run_all(out, tasks, args.variants, args.jobs)
     table = summarise(out, tasks, args.variants, args.quick)
     print("\n" + table)

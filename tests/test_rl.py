@@ -348,3 +348,25 @@ def test_train_refuses_a_non_empty_out(tmp_path):
     (tmp_path / "old.csv").write_text("x\n")
     with pytest.raises(ValueError, match="out"):
         train("CartPole-v1", "plain", steps=5, out=tmp_path, progress=False)
+
+
+def test_train_refuses_a_group_the_dynamics_contradict():
+    """(x, cos theta) -> (x, -cos theta) lifts to a valid representation, but not to the physics."""
+    from torchsym import Group
+
+    wrong = Group.from_matrices(torch.tensor([[[1.0, 0.0], [0.0, -1.0]]], dtype=torch.float64))
+    with pytest.raises(ValueError, match="dynamics of InvertedPendulum-v5 contradict 1 element"):
+        train("InvertedPendulum-v5", "equivariant", group=wrong, steps=5, progress=False)
+    with pytest.raises(ValueError, match="contradict"):
+        train("InvertedPendulum-v5", "augment", group=wrong, steps=5, progress=False)
+    # the plain agent ignores the group; check_dynamics=False is the explicit opt-out
+    train("InvertedPendulum-v5", "plain", group=wrong, steps=5, eval_every=5, eval_episodes=1,
+          progress=False)
+    train("InvertedPendulum-v5", "equivariant", group=wrong, steps=5, eval_every=5,
+          eval_episodes=1, progress=False, check_dynamics=False)
+
+
+def test_train_warns_about_an_approximate_symmetry():
+    with pytest.warns(UserWarning, match="only approximate for mirror line 90 deg"):
+        train("InvertedPendulum-v5", "equivariant", steps=5, eval_every=5, eval_episodes=1,
+              progress=False)

@@ -154,6 +154,7 @@ def train(
     eval_every: int = 1000,
     eval_episodes: int = 10,
     progress: bool = True,
+    check_dynamics: bool = True,
     **hparams,
 ) -> TrainResult:
     """Train one agent on one environment and return its learning curve.
@@ -170,6 +171,10 @@ def train(
         eval_every: steps between evaluations (also one at step 0 and one at the end).
         eval_episodes: episodes per evaluation (deterministic policy, separate environment).
         progress: show a tqdm progress bar.
+        check_dynamics: for the ``equivariant`` and ``augment`` agents, check the group
+            against the simulator first (:func:`torchsym.verify`, 8 states, horizon 5) and
+            raise ``ValueError`` if the dynamics contradict an element; an approximate
+            element gives a ``UserWarning``. Skipped for envs whose state cannot be set.
         **hparams: fields of :class:`~torchsym.rl.SACConfig` (Box actions) or
             :class:`~torchsym.rl.DQNConfig` (discrete actions).
 
@@ -190,6 +195,10 @@ def train(
     cfg = _config(bool(spec.discrete), env_id, hparams)
     group = spec.default_group() if group is None else group
     obs_rep, act_rep = spec.representations(group)
+    if not isinstance(check_dynamics, bool):
+        raise ValueError(f"check_dynamics must be a bool, got {check_dynamics!r}")
+    if check_dynamics and agent != "plain" and spec.state_fields is not None:
+        _check_dynamics(env_id, group)
     out = _prepare_out(out)
 
     import gymnasium as gym
@@ -219,6 +228,30 @@ def train(
         torch.set_num_threads(threads)
         env.close()
         eval_env.close()
+
+
+_CHECKED: dict[tuple, list[str]] = {}
+
+
+def _check_dynamics(env_id: str, group: Group) -> None:
+    """Refuse a group the dynamics contradict; warn about approximate elements (cached)."""
+    import warnings
+
+    from torchsym.envs.verify import verify
+
+    key = (env_id, group.elements.numpy().tobytes())
+    if key not in _CHECKED:
+        report = verify(env_id, group, num_states=8, horizon=5, progress=False)
+        if report.failing:
+            raise ValueError(
+                f"the dynamics of {env_id} contradict {len(report.failing)} element(s) of "
+                f"{group.name}: {', '.join(c.label for c in report.failing)}; train on "
+                f"report.confirmed_group() from torchsym.verify, or pass check_dynamics=False"
+            )
+        _CHECKED[key] = [c.label for c in report.checks if c.status == "approximate"]
+    if _CHECKED[key]:
+        warnings.warn(f"{env_id}: the symmetry is only approximate for {', '.join(_CHECKED[key])} "
+                      "(torchsym.verify shows the error growth)", UserWarning, stacklevel=3)
 
 
 def _check_spaces(env, env_id: str, obs_rep, act_rep, discrete: bool) -> None:

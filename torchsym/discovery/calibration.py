@@ -13,7 +13,9 @@ scale, the density and the shape of the buffer (its Sec. IV-B). Here:
    balls and dense regions narrow ones. ``s`` is set so that the identity hits a fraction
    ``coverage`` of the held-out points: the tolerance is the one at which the buffer "contains"
    fresh samples of itself. The quantile of each half of the held-out points is evaluated on the
-   other half, so the identity's baseline is an honest estimate for fresh points.
+   other half, so the identity's baseline is an honest estimate for fresh points. No radius may
+   exceed 3 times the 90th percentile of the k-NN distances: an isolated point must not become a
+   catch-all ball for wrongly mapped points.
 3. **Decision.** A true symmetry maps held-out points to points distributed like fresh samples
    (when the density is symmetric; the adaptive scale absorbs smooth asymmetry), so its miss rate
    ``m_g`` should match the identity's ``m_0 = 1 - coverage``. A candidate is accepted when
@@ -34,6 +36,7 @@ from .membership import knn_distance, scaled_nn_distance
 __all__ = ["Calibration", "calibrate", "decision_threshold"]
 
 COVERAGE = 0.98  # the identity's target hit rate on held-out points
+RADIUS_QUANTILE, RADIUS_CAP = 0.9, 3.0  # no k-NN radius above 3x the 90th percentile of them
 KNN = 8  # neighbours for the local scale
 Z = 4.5  # one-sided z: many candidates (and every closure element) are tested
 
@@ -101,6 +104,10 @@ def calibrate(points: torch.Tensor, *, num_tests: int | None, generator: torch.G
         positive = rho[rho > 0]
         floor = float(positive.median()) * 1e-3 if positive.numel() else 1e-12
         rho = rho.clamp_min(max(floor, 1e-12))
+        # An isolated point's k-NN distance can be a large fraction of the buffer: its ball would
+        # then "contain" whatever a wrong candidate maps near it (InvertedPendulum's band, seed
+        # 0: a few cart positions far out made 20 degree rotations pass with 99 % confidence).
+        rho = rho.clamp_max(float(torch.quantile(rho.double(), RADIUS_QUANTILE)) * RADIUS_CAP)
         raw.append((ref, tests, rho, scaled_nn_distance(tests, ref, rho)))
     # A quantile taken on the very points it is then evaluated on would flatter the identity. So
     # the held-out points are split in two, each half's quantile is evaluated on the other half

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import pytest
 import torch
 
@@ -16,6 +14,7 @@ from torchsym.nn import (
     hom_dimension,
     invariant_basis,
 )
+from torchsym.nn.basis import _cache_len
 
 F64 = torch.float64
 
@@ -145,18 +144,17 @@ def test_blocks_tile_one_solve_into_the_direct_sum_basis():
     assert torch.allclose(span_projector(tiled), span_projector(full), atol=1e-9)
 
 
-def test_octahedral_regular_block_is_fast_and_cached():
+def test_octahedral_regular_block_is_cached():
+    # (its speed is measured in benchmarks/layers_speed.py, not asserted here)
     g = GROUPS["Oh"]
     reg, reg2 = reps.regular(g), reps.regular(g)
     clear_basis_cache()
-    t0 = time.perf_counter()
     basis = equivariant_basis(reg, reg)
-    first = time.perf_counter() - t0
     assert basis.shape == (48, 48, 48)
-    assert first < 1.0
-    t0 = time.perf_counter()
+    cached = _cache_len()
+    assert cached >= 1
     again = equivariant_basis(reg2, reg2)  # other objects, same key: a cache hit
-    assert time.perf_counter() - t0 < first and torch.equal(again, basis)
+    assert _cache_len() == cached and torch.equal(again, basis)
 
 
 def test_reps_of_different_groups_are_rejected():

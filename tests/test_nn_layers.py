@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import io
 import math
-import time
 
 import pytest
 import torch
@@ -149,25 +148,26 @@ def test_save_load_round_trip_is_exact():
     assert torch.equal(a(x), b(x))
 
 
-def test_init_preserves_variance():
+def test_init_matches_nn_linear_statistics():
+    """Each output entry has the variance an ``nn.Linear`` of the same size gives it."""
     g = GROUPS["D4"]
     spec = (reps.regular(g), 16)
     x = torch.randn(4096, 128)
-    ratios = []
+    ours, plain = [], []
     for seed in range(4):
         torch.manual_seed(seed)
         layer = EquivariantLinear(g, spec, spec, bias=False)
+        linear = torch.nn.Linear(128, 128, bias=False)
         with torch.no_grad():
-            ratios.append(float(layer(x).var(0).mean()))
-    assert 0.8 < sum(ratios) / len(ratios) < 1.25
+            ours.append(float(layer(x).var(0).mean()))
+            plain.append(float(linear(x).var(0).mean()))
+    assert 0.8 < sum(ours) / sum(plain) < 1.25
 
 
 def test_copies_share_one_block_basis():
     clear_basis_cache()
     reg = reps.regular(OH)
-    t0 = time.perf_counter()
     layer = EquivariantLinear(OH, (reg, 32), (reg, 32))
-    assert time.perf_counter() - t0 < 2.0  # measured about 0.1 s; loose for shared machines
     assert layer.in_features == layer.out_features == 32 * 48
     assert sum(p.numel() for p in layer.coeffs) == 32 * 32 * 48
     x = torch.randn(4, 32 * 48)

@@ -37,6 +37,9 @@ __all__ = ["EquivariantLinear", "RepSpec"]
 RepSpec = Representation | tuple | list
 """A representation, ``(block, multiplicity)``, or a list of those (a direct sum in order)."""
 
+INIT_GAIN = 3 ** -0.5
+"""Scale of the init relative to variance preserving: ``nn.Linear``'s default entry variance."""
+
 
 class Field(NamedTuple):
     """``mult`` consecutive copies of the block representation ``rep``."""
@@ -253,7 +256,16 @@ class EquivariantLinear(nn.Module):
         return names[key], "dense"
 
     def reset_parameters(self) -> None:
-        """Closed-form variance-preserving init of the coefficients; zero bias."""
+        """Init of the coefficients with ``nn.Linear``'s statistics; zero bias.
+
+        The closed-form variance-preserving scale (each output entry with the variance of its
+        input, a weight-entry variance of ``1 / fan_in``) times :data:`INIT_GAIN`, so each entry
+        has ``nn.Linear``'s default variance ``1 / (3 fan_in)``: an equivariant network starts
+        with the activation scales of the plain network it replaces, and a comparison of the two
+        isolates the constraint. (At the full ``1 / fan_in`` a D1 Q-network fitted an exactly
+        equivariant target 2x worse than the plain one at the same learning rate, and CartPole's
+        equivariant DQN stalled near a return of 120; at this scale the fit matches plain's.)
+        """
         with torch.no_grad():
             for j, (fo, row) in enumerate(zip(self.out_fields, self._plan)):
                 total = sum(
@@ -264,7 +276,8 @@ class EquivariantLinear(nn.Module):
                 for entry in row:
                     if entry is not None:  # sigma for the orthonormal basis, times its rms
                         rms = self._buffers[f"{entry[2]}_rms"]
-                        self.coeffs[entry[0]].normal_(0.0, math.sqrt(fo.rep.size / total)).mul_(rms)
+                        std = INIT_GAIN * math.sqrt(fo.rep.size / total)
+                        self.coeffs[entry[0]].normal_(0.0, std).mul_(rms)
             for p in self.bias_coeffs:
                 p.zero_()
         self._weight_cache = None

@@ -20,9 +20,11 @@ variants). A median that is censored makes the ratio a bound (marked ``>=`` / ``
 Each run writes ``OUT/runs/<env>/<variant>/seed<k>/`` (``log.csv`` flushed per evaluation,
 ``config.json``, and ``result.json`` once finished). Finished runs are skipped when the command is
 run again, so a killed benchmark resumes; ``--summarise`` only rebuilds the tables and plots from
-the finished runs. Outputs: ``OUT/summary.md`` (also printed, and copied to
-``benchmarks/results/rl_sample_efficiency.md`` for a full run), ``OUT/summary.json``,
-``OUT/curves_<env>.png`` (mean +- std over seeds).
+the finished runs. The default ``OUT`` is ``benchmarks/results/rl_sample_efficiency/`` and is
+committed: the table's raw data travel with it, and a benchmark longer than one sitting resumes
+on another machine. Outputs: ``OUT/summary.md`` (also printed; it says how many of the planned
+runs have finished), ``OUT/summary.json``, ``OUT/curves_<env>.png`` (mean +- std over seeds).
+``--quick`` writes to ``runs/rl_sample_efficiency_quick/`` (not committed).
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 VARIANTS = ("plain", "equivariant", "augment")
+RESULTS = ROOT / "benchmarks" / "results" / "rl_sample_efficiency"
 
 
 @dataclass(frozen=True)
@@ -282,6 +285,12 @@ def summarise(out: Path, tasks: dict[str, Task], variants, quick: bool) -> str:
                 f"{s['median_auc']:.1f} | {dauc} | {s['ms_per_step']:.2f} | {s['parameters']} |"
             )
         plot_curves(out / f"curves_{env_id}.png", env_id, task, per)
+    planned = sum(t.seeds for t in tasks.values()) * len(variants)
+    done = sum(load_result(out, e, v, k, t) is not None
+               for e, t in tasks.items() for v in variants for k in range(t.seeds))
+    if done < planned:
+        lines[1:1] = ["", f"**Partial: {done} of the {planned} planned runs have finished**; "
+                      "the benchmark resumes where it stopped when run again.", ""]
     table = "\n".join(lines) + "\n"
     (out / "summary.md").write_text(table)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
@@ -319,7 +328,7 @@ def main(argv=None) -> None:
     ap.add_argument("--seeds", type=int, help="seeds per env (default: 10, CartPole 20)")
     ap.add_argument("--quick", action="store_true", help="2 seeds, short budgets: a few minutes")
     ap.add_argument("--jobs", type=int, default=2, help="processes running runs (default 2)")
-    ap.add_argument("--out", type=Path, help="output folder (default runs/rl_sample_efficiency)")
+    ap.add_argument("--out", type=Path, help="output folder (default benchmarks/results/rl_sample_efficiency)")
     ap.add_argument("--summarise", action="store_true", help="only summarise finished runs")
     args = ap.parse_args(argv)
     if args.jobs < 1:
@@ -330,7 +339,8 @@ def main(argv=None) -> None:
     tasks = {e: base[e] for e in args.envs}
     if args.seeds is not None:
         tasks = {e: Task(**{**asdict(t), "seeds": args.seeds}) for e, t in tasks.items()}
-    out = args.out or ROOT / "runs" / ("rl_sample_efficiency" + ("_quick" if args.quick else ""))
+    default = ROOT / "runs" / "rl_sample_efficiency_quick" if args.quick else RESULTS
+    out = args.out or default
     out.mkdir(parents=True, exist_ok=True)
     if not args.summarise:
         for env_id in tasks:
@@ -338,11 +348,6 @@ def main(argv=None) -> None:
         run_all(out, tasks, args.variants, args.jobs)
     table = summarise(out, tasks, args.variants, args.quick)
     print("\n" + table)
-    if not args.quick and args.out is None:
-        results = ROOT / "benchmarks" / "results"
-        results.mkdir(exist_ok=True)
-        (results / "rl_sample_efficiency.md").write_text(table)
-        print(f"written {results / 'rl_sample_efficiency.md'}")
     print(f"runs, summary.md, summary.json and curves_<env>.png in {out}")
 
 

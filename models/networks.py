@@ -36,7 +36,7 @@ from torchsym.groups.group import Group
 from torchsym.groups.representations import Representation
 from torchsym.nn import EquivariantMLP
 from torchsym.nn.basis import same_group
-from torchsym.nn.linear import check_group
+from torchsym.nn.linear import TORCH_INIT_GAIN, check_group
 
 __all__ = ["EquivariantActor", "EquivariantCritic", "EquivariantQNetwork"]
 
@@ -107,6 +107,9 @@ class EquivariantQNetwork(nn.Module):
             (:func:`torchsym.groups.representations.permutation`).
         hidden: hidden widths (rounded up to multiples of ``|G|``, regular channels).
         activation: pointwise activation module class.
+        init_gain: initial weight scale (default :data:`~torchsym.nn.linear.TORCH_INIT_GAIN`:
+            ``nn.Linear``'s, so the network starts at the scales of the plain one it replaces;
+            1 for a variance-preserving init).
 
     Shapes: ``(..., d_obs) -> (..., |A|)``.
 
@@ -128,6 +131,7 @@ class EquivariantQNetwork(nn.Module):
         n_actions_perm: Representation,
         hidden: Sequence[int] = (128, 128),
         activation: Callable[[], nn.Module] = nn.ReLU,
+        init_gain: float = TORCH_INIT_GAIN,
     ):
         super().__init__()
         self.group = check_group(group)
@@ -142,7 +146,8 @@ class EquivariantQNetwork(nn.Module):
         self.obs_size = obs_rep.size
         self.n_actions = n_actions_perm.size
         self.mlp = EquivariantMLP(
-            self.group, obs_rep, n_actions_perm, hidden=hidden, activation=activation
+            self.group, obs_rep, n_actions_perm, hidden=hidden, activation=activation,
+            init_gain=init_gain,
         )
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
@@ -169,6 +174,9 @@ class EquivariantCritic(nn.Module):
         act_rep: representation of ``group`` on the action, size ``d_act``.
         hidden: hidden widths (rounded up to multiples of ``|G|``, regular channels).
         activation: pointwise activation module class.
+        init_gain: initial weight scale (default :data:`~torchsym.nn.linear.TORCH_INIT_GAIN`:
+            ``nn.Linear``'s, so the network starts at the scales of the plain one it replaces;
+            1 for a variance-preserving init).
 
     Shapes: ``obs (..., d_obs)``, ``act (..., d_act)`` -> ``(..., 1)``.
     """
@@ -180,6 +188,7 @@ class EquivariantCritic(nn.Module):
         act_rep: Representation,
         hidden: Sequence[int] = (128, 128),
         activation: Callable[[], nn.Module] = nn.ReLU,
+        init_gain: float = TORCH_INIT_GAIN,
     ):
         super().__init__()
         self.group = check_group(group)
@@ -188,7 +197,8 @@ class EquivariantCritic(nn.Module):
         self.obs_size, self.act_size = obs_rep.size, act_rep.size
         self.in_rep = obs_rep + act_rep
         self.mlp = EquivariantMLP(
-            self.group, self.in_rep, reps.trivial(self.group), hidden=hidden, activation=activation
+            self.group, self.in_rep, reps.trivial(self.group), hidden=hidden, activation=activation,
+            init_gain=init_gain,
         )
 
     def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
@@ -231,6 +241,9 @@ class EquivariantActor(nn.Module):
         act_rep: representation of ``group`` on the action, size ``d_act``.
         hidden: hidden widths (rounded up to multiples of ``|G|``, regular channels).
         activation: pointwise activation module class.
+        init_gain: initial weight scale (default :data:`~torchsym.nn.linear.TORCH_INIT_GAIN`:
+            ``nn.Linear``'s, so the network starts at the scales of the plain one it replaces;
+            1 for a variance-preserving init).
         state_dependent_std: log-std from the network (True) or a learned parameter (False).
         log_std_bounds: ``(low, high)`` clamp of the log-std.
 
@@ -244,6 +257,7 @@ class EquivariantActor(nn.Module):
         act_rep: Representation,
         hidden: Sequence[int] = (128, 128),
         activation: Callable[[], nn.Module] = nn.ReLU,
+        init_gain: float = TORCH_INIT_GAIN,
         *,
         state_dependent_std: bool = True,
         log_std_bounds: tuple[float, float] = (-20.0, 2.0),
@@ -269,7 +283,8 @@ class EquivariantActor(nn.Module):
         self.register_buffer("std_class", classes, persistent=False)
         out_rep = act_rep + reps.trivial(self.group, self.n_std) if state_dependent_std else act_rep
         self.mlp = EquivariantMLP(
-            self.group, obs_rep, out_rep, hidden=hidden, activation=activation
+            self.group, obs_rep, out_rep, hidden=hidden, activation=activation,
+            init_gain=init_gain,
         )
         if state_dependent_std:
             self.log_std_param = None

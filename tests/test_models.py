@@ -15,7 +15,7 @@ from torch import nn
 from torchsym.groups import Group
 from torchsym.groups import representations as reps
 from torchsym.models import EquivariantActor, EquivariantCritic, EquivariantQNetwork
-from torchsym.nn import check_equivariance
+from torchsym.nn import TORCH_INIT_GAIN, EquivariantLinear, check_equivariance
 
 ROOT = Path(__file__).resolve().parents[1]
 ATOL = 1e-5
@@ -103,6 +103,17 @@ def test_q_values_permute_like_the_actions(setup, mode):
     g, obs, perm, _ = setup
     q = EquivariantQNetwork(g, obs, perm, hidden=HIDDEN).train(mode == "train")
     assert check_equivariance(q, g, obs, perm) <= ATOL
+
+
+def test_models_start_at_nn_linear_scale_unless_told(setup):
+    g, obs, perm, act = setup
+    nets = [EquivariantQNetwork(g, obs, perm, hidden=HIDDEN),
+            EquivariantCritic(g, obs, act, hidden=HIDDEN), EquivariantActor(g, obs, act, hidden=HIDDEN)]
+    for net in nets:
+        gains = {m.init_gain for m in net.modules() if isinstance(m, EquivariantLinear)}
+        assert gains == {TORCH_INIT_GAIN}
+    q = EquivariantQNetwork(g, obs, perm, hidden=HIDDEN, init_gain=1.0)
+    assert {m.init_gain for m in q.modules() if isinstance(m, EquivariantLinear)} == {1.0}
 
 
 def test_cartpole_mirror_swaps_left_and_right_values():

@@ -13,7 +13,13 @@ from torch import nn
 
 from torchsym.groups import Group
 from torchsym.groups import representations as reps
-from torchsym.nn import EquivariantLinear, EquivariantMLP, check_equivariance, clear_basis_cache
+from torchsym.nn import (
+    TORCH_INIT_GAIN,
+    EquivariantLinear,
+    EquivariantMLP,
+    check_equivariance,
+    clear_basis_cache,
+)
 
 F64 = torch.float64
 
@@ -148,20 +154,43 @@ def test_save_load_round_trip_is_exact():
     assert torch.equal(a(x), b(x))
 
 
-def test_init_matches_nn_linear_statistics():
-    """Each output entry has the variance an ``nn.Linear`` of the same size gives it."""
+def _output_variance(make, x, seeds=4) -> float:
+    out = []
+    for seed in range(seeds):
+        torch.manual_seed(seed)
+        with torch.no_grad():
+            out.append(float(make()(x).var(0).mean()))
+    return sum(out) / len(out)
+
+
+def test_init_preserves_variance():
     g = GROUPS["D4"]
     spec = (reps.regular(g), 16)
     x = torch.randn(4096, 128)
-    ours, plain = [], []
-    for seed in range(4):
-        torch.manual_seed(seed)
-        layer = EquivariantLinear(g, spec, spec, bias=False)
-        linear = torch.nn.Linear(128, 128, bias=False)
-        with torch.no_grad():
-            ours.append(float(layer(x).var(0).mean()))
-            plain.append(float(linear(x).var(0).mean()))
-    assert 0.8 < sum(ours) / sum(plain) < 1.25
+    ratio = _output_variance(lambda: EquivariantLinear(g, spec, spec, bias=False), x) / float(
+        x.var(0).mean()
+    )
+    assert 0.8 < ratio < 1.25
+
+
+def test_torch_init_gain_matches_nn_linear_statistics():
+    g = GROUPS["D4"]
+    spec = (reps.regular(g), 16)
+    x = torch.randn(4096, 128)
+    ours = _output_variance(
+        lambda: EquivariantLinear(g, spec, spec, bias=False, init_gain=TORCH_INIT_GAIN), x
+    )
+    plain = _output_variance(lambda: torch.nn.Linear(128, 128, bias=False), x)
+    assert 0.8 < ours / plain < 1.25
+
+
+@pytest.mark.parametrize("gain", [0, -1.0, float("nan"), True, "1"])
+def test_bad_init_gain_is_rejected(gain):
+    g = GROUPS["D4"]
+    with pytest.raises(ValueError, match="init_gain"):
+        EquivariantLinear(g, reps.standard(g), reps.regular(g), init_gain=gain)
+    with pytest.raises(ValueError, match="init_gain"):
+        EquivariantMLP(g, hidden=(8,), init_gain=gain)
 
 
 def test_copies_share_one_block_basis():

@@ -16,10 +16,11 @@ from torchsym.nn.basis import (
     invariant_basis,
 )
 from torchsym.nn.checks import check_equivariance
-from torchsym.nn.linear import EquivariantLinear
+from torchsym.nn.linear import TORCH_INIT_GAIN, EquivariantLinear
 from torchsym.nn.mlp import EquivariantMLP
 
 __all__ = [
+    "TORCH_INIT_GAIN",
     "EquivariantLinear",
     "EquivariantMLP",
     "check_equivariance",

@@ -32,13 +32,13 @@ from torchsym.nn.basis import (
     same_group,
 )
 
-__all__ = ["EquivariantLinear", "RepSpec"]
+__all__ = ["TORCH_INIT_GAIN", "EquivariantLinear", "RepSpec", "check_init_gain"]
 
 RepSpec = Representation | tuple | list
 """A representation, ``(block, multiplicity)``, or a list of those (a direct sum in order)."""
 
-INIT_GAIN = 3 ** -0.5
-"""Scale of the init relative to variance preserving: ``nn.Linear``'s default entry variance."""
+TORCH_INIT_GAIN = 3 ** -0.5
+"""``init_gain`` that gives each weight entry ``nn.Linear``'s default variance ``1 / (3 fan_in)``."""
 
 
 class Field(NamedTuple):
@@ -51,6 +51,15 @@ class Field(NamedTuple):
     @property
     def size(self) -> int:
         return self.rep.size * self.mult
+
+
+def check_init_gain(init_gain) -> float:
+    """``init_gain`` as a float, or a ``ValueError`` unless it is a finite number > 0."""
+    if isinstance(init_gain, bool) or not isinstance(init_gain, (int, float)) or not (
+        math.isfinite(init_gain) and init_gain > 0
+    ):
+        raise ValueError(f"init_gain must be a finite number > 0, got {init_gain!r}")
+    return float(init_gain)
 
 
 def check_group(group, name: str = "group") -> Group:
@@ -171,7 +180,7 @@ class EquivariantLinear(nn.Module):
     in the invariant subspace of ``out_rep``, scaled alike. Initialisation: in the orthonormal
     basis, :math:`c \\sim \\mathcal N(0, \\sigma^2)` with :math:`\\sigma^2 = b_{out} / \\sum_i
     m_i k_i` per output block, which makes the mean output variance equal the input variance
-    (unit-variance, uncorrelated inputs); bias zero.
+    (unit-variance, uncorrelated inputs), times ``init_gain``; bias zero.
 
     In training :attr:`weight` is rebuilt from the coefficients each call; in eval mode it is
     cached in a non-persistent buffer (so the state_dict is the same in both modes), rebuilt when
@@ -185,6 +194,10 @@ class EquivariantLinear(nn.Module):
             detected and solved once.
         out_rep: the same, for the output.
         bias: add an invariant bias.
+        init_gain: scale of the initial coefficients: 1 (default) preserves the variance (a
+            weight-entry variance of ``1 / fan_in``); :data:`TORCH_INIT_GAIN` gives
+            ``nn.Linear``'s default ``1 / (3 fan_in)``, for a network that replaces a plain one
+            and should start at its scales (the reference RL networks of :mod:`torchsym.models`).
 
     Shapes: ``(..., in_rep.size) -> (..., out_rep.size)``.
 
@@ -199,11 +212,19 @@ class EquivariantLinear(nn.Module):
         'Linear'
     """
 
-    def __init__(self, group: Group, in_rep: RepSpec, out_rep: RepSpec, bias: bool = True):
+    def __init__(
+        self,
+        group: Group,
+        in_rep: RepSpec,
+        out_rep: RepSpec,
+        bias: bool = True,
+        init_gain: float = 1.0,
+    ):
         super().__init__()
         self.group = check_group(group)
         if not isinstance(bias, bool):
             raise TypeError(f"bias must be a bool, got {type(bias).__name__}")
+        self.init_gain = check_init_gain(init_gain)
         self.in_fields = parse_fields(in_rep, self.group, "in_rep")
         self.out_fields = parse_fields(out_rep, self.group, "out_rep")
         self.in_features = sum(f.size for f in self.in_fields)
@@ -256,16 +277,7 @@ class EquivariantLinear(nn.Module):
         return names[key], "dense"
 
     def reset_parameters(self) -> None:
-        """Init of the coefficients with ``nn.Linear``'s statistics; zero bias.
-
-        The closed-form variance-preserving scale (each output entry with the variance of its
-        input, a weight-entry variance of ``1 / fan_in``) times :data:`INIT_GAIN`, so each entry
-        has ``nn.Linear``'s default variance ``1 / (3 fan_in)``: an equivariant network starts
-        with the activation scales of the plain network it replaces, and a comparison of the two
-        isolates the constraint. (At the full ``1 / fan_in`` a D1 Q-network fitted an exactly
-        equivariant target 2x worse than the plain one at the same learning rate, and CartPole's
-        equivariant DQN stalled near a return of 120; at this scale the fit matches plain's.)
-        """
+        """Closed-form variance-preserving init of the coefficients, times ``init_gain``; zero bias."""
         with torch.no_grad():
             for j, (fo, row) in enumerate(zip(self.out_fields, self._plan)):
                 total = sum(
@@ -276,7 +288,7 @@ class EquivariantLinear(nn.Module):
                 for entry in row:
                     if entry is not None:  # sigma for the orthonormal basis, times its rms
                         rms = self._buffers[f"{entry[2]}_rms"]
-                        std = INIT_GAIN * math.sqrt(fo.rep.size / total)
+                        std = self.init_gain * math.sqrt(fo.rep.size / total)
                         self.coeffs[entry[0]].normal_(0.0, std).mul_(rms)
             for p in self.bias_coeffs:
                 p.zero_()

@@ -9,7 +9,7 @@ from torch import nn
 
 from torchsym.groups import representations as reps
 from torchsym.groups.group import Group
-from torchsym.nn.linear import EquivariantLinear, RepSpec, check_group
+from torchsym.nn.linear import EquivariantLinear, RepSpec, check_group, check_init_gain
 
 __all__ = ["EquivariantMLP"]
 
@@ -34,6 +34,8 @@ class EquivariantMLP(nn.Module):
         hidden: widths of the hidden layers (each rounded up to a multiple of ``|G|``).
         activation: a module class (or factory) called once per hidden layer.
         n: rotations kept when discretizing a continuous group.
+        init_gain: passed to every :class:`~torchsym.nn.EquivariantLinear` (1: variance
+            preserving; :data:`~torchsym.nn.linear.TORCH_INIT_GAIN`: ``nn.Linear``'s scale).
 
     Example:
         >>> import torch
@@ -53,6 +55,7 @@ class EquivariantMLP(nn.Module):
         hidden: Sequence[int] = (128, 128),
         activation: Callable[[], nn.Module] = nn.ReLU,
         n: int = 8,
+        init_gain: float = 1.0,
     ):
         super().__init__()
         if not isinstance(group, Group):
@@ -64,6 +67,7 @@ class EquivariantMLP(nn.Module):
         for i, w in enumerate(hidden):
             if isinstance(w, bool) or not isinstance(w, int) or w < 1:
                 raise ValueError(f"hidden[{i}] must be an int >= 1, got {w!r}")
+        init_gain = check_init_gain(init_gain)
         if not callable(activation):
             raise TypeError(f"activation must be a module class or factory, got {activation!r}")
         self.in_rep = reps.standard(group) if in_rep is None else in_rep
@@ -73,7 +77,7 @@ class EquivariantMLP(nn.Module):
         specs.append(self.out_rep)
         layers: list[nn.Module] = []
         for i, (a, b) in enumerate(zip(specs[:-1], specs[1:])):
-            layers.append(EquivariantLinear(group, a, b))
+            layers.append(EquivariantLinear(group, a, b, init_gain=init_gain))
             if i < len(hidden):
                 layers.append(activation())
         self.net = nn.Sequential(*layers)

@@ -344,7 +344,9 @@ class EquivariantLinear(nn.Module):
             w, b = buffers["_weight_cache"], buffers["_bias_cache"]
             if w is None or version != self._cache_version:
                 with torch.no_grad():
-                    w, b = self._weight_cache, self._bias_cache = self._expand(params)
+                    w, b = self._expand(params)
+                # straight into the dict: Module.__setattr__ on a buffer costs ~20 us
+                buffers["_weight_cache"], buffers["_bias_cache"] = w, b
                 self._cache_version = version
             if torch.is_grad_enabled() and any(p.requires_grad for p in params):
                 w, b = _Cached.apply(self, w, b, *params)

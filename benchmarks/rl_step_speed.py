@@ -1,0 +1,80 @@
+"""Wall-clock per environment step of the equivariant and augmenting agents, relative to plain.
+
+    .venv/bin/python benchmarks/rl_step_speed.py [--envs ...] [--repeats 5] [--steps 1200]
+
+The sample-efficiency benchmark reports each run's ms/step, but its runs live in different
+processes, minutes apart, on a shared machine. This one measures the ratio the issue asks for in
+one process: for each environment, ``torchsym.rl.train`` runs each variant (plain, equivariant,
+augment; the benchmark's hyper-parameters and groups) for ``--steps`` steps, the variants
+interleaved, ``--repeats`` times; updates start after 200 steps so the figure is dominated by
+training steps (act, env step, store, one update), and evaluations are excluded. Reported:
+median ms/step per variant and the median of the per-repeat ratios to plain.
+
+Groups: ``benchmarks/results/rl_sample_efficiency/groups/<env>.json`` when the sample-efficiency
+benchmark has saved one, else the spec's (Reacher's O(2) discretised to D8).
+"""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+GROUPS = ROOT / "benchmarks" / "results" / "rl_sample_efficiency" / "groups"
+ENVS = ("InvertedPendulum-v5", "CartPole-v1", "Reacher-v5")
+VARIANTS = ("plain", "equivariant", "augment")
+
+
+def benchmark_group(env_id: str):
+    from torchsym import Group
+    from torchsym.envs.specs import get_spec
+
+    path = GROUPS / f"{env_id}.json"
+    if path.exists():
+        return Group.load(path)
+    group = get_spec(env_id).default_group()
+    return group if group.is_finite else group.discretize(8)
+
+
+def measure(env_id: str, repeats: int, steps: int) -> dict[str, list[float]]:
+    from torchsym.rl import train
+
+    group = benchmark_group(env_id)
+    ms: dict[str, list[float]] = {v: [] for v in VARIANTS}
+    for r in range(repeats):
+        for v in VARIANTS:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # the pendulum's approximate mirror
+                result = train(env_id, v, steps=steps, seed=r, group=group, eval_every=steps,
+                               eval_episodes=1, progress=False, learning_starts=200)
+            ms[v].append(result.ms_per_step)
+    return ms
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--envs", nargs="+", default=list(ENVS), choices=list(ENVS))
+    ap.add_argument("--repeats", type=int, default=5, help="interleaved repeats (default 5)")
+    ap.add_argument("--steps", type=int, default=1200, help="steps per run (default 1200)")
+    args = ap.parse_args(argv)
+    if args.repeats < 1:
+        ap.error(f"--repeats must be >= 1, got {args.repeats}")
+    if args.steps < 400:
+        ap.error(f"--steps must be >= 400 (updates start at 200), got {args.steps}")
+    print("| env | group | plain ms/step | equivariant ms/step | augment ms/step | "
+          "equivariant / plain | augment / plain |")
+    print("|---|---|---|---|---|---|---|")
+    for env_id in args.envs:
+        ms = measure(env_id, args.repeats, args.steps)
+        med = {v: float(np.median(t)) for v, t in ms.items()}
+        ratio = {v: float(np.median(np.array(ms[v]) / np.array(ms["plain"]))) for v in VARIANTS}
+        print(f"| {env_id} | {benchmark_group(env_id).name} | {med['plain']:.2f} | "
+              f"{med['equivariant']:.2f} | {med['augment']:.2f} | {ratio['equivariant']:.2f}x | "
+              f"{ratio['augment']:.2f}x |", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -8,7 +8,9 @@ one process: for each environment, ``torchsym.rl.train`` runs each variant (plai
 augment; the benchmark's hyper-parameters and groups) for ``--steps`` steps, the variants
 interleaved, ``--repeats`` times; updates start after 200 steps so the figure is dominated by
 training steps (act, env step, store, one update), and evaluations are excluded. Reported:
-median ms/step per variant and the median of the per-repeat ratios to plain.
+median ms/step per variant (wall-clock) and the median of the per-repeat ratios to plain, in
+wall-clock and in CPU time of the process (one torch thread, so CPU time is the work done; it does
+not move when other processes share the cores, wall-clock does).
 
 Groups: ``benchmarks/results/rl_sample_efficiency/groups/<env>.json`` when the sample-efficiency
 benchmark has saved one, else the spec's (Reacher's O(2) discretised to D8).
@@ -44,6 +46,7 @@ def measure(env_id: str, repeats: int, steps: int) -> dict[str, list[float]]:
 
     group = benchmark_group(env_id)
     ms: dict[str, list[float]] = {v: [] for v in VARIANTS}
+    cpu: dict[str, list[float]] = {v: [] for v in VARIANTS}
     for r in range(repeats):
         for v in VARIANTS:
             with warnings.catch_warnings():
@@ -51,7 +54,8 @@ def measure(env_id: str, repeats: int, steps: int) -> dict[str, list[float]]:
                 result = train(env_id, v, steps=steps, seed=r, group=group, eval_every=steps,
                                eval_episodes=1, progress=False, learning_starts=200)
             ms[v].append(result.ms_per_step)
-    return ms
+            cpu[v].append(result.cpu_ms_per_step)
+    return ms, cpu
 
 
 def main(argv=None) -> None:
@@ -64,16 +68,20 @@ def main(argv=None) -> None:
         ap.error(f"--repeats must be >= 1, got {args.repeats}")
     if args.steps < 400:
         ap.error(f"--steps must be >= 400 (updates start at 200), got {args.steps}")
-    print("| env | group | plain ms/step | equivariant ms/step | augment ms/step | "
-          "equivariant / plain | augment / plain |")
-    print("|---|---|---|---|---|---|---|")
+    print("| env | group | ms/step plain / equivariant / augment | equivariant / plain "
+          "(wall, CPU) | augment / plain (wall, CPU) |")
+    print("|---|---|---|---|---|")
     for env_id in args.envs:
-        ms = measure(env_id, args.repeats, args.steps)
+        ms, cpu = measure(env_id, args.repeats, args.steps)
         med = {v: float(np.median(t)) for v, t in ms.items()}
-        ratio = {v: float(np.median(np.array(ms[v]) / np.array(ms["plain"]))) for v in VARIANTS}
-        print(f"| {env_id} | {benchmark_group(env_id).name} | {med['plain']:.2f} | "
-              f"{med['equivariant']:.2f} | {med['augment']:.2f} | {ratio['equivariant']:.2f}x | "
-              f"{ratio['augment']:.2f}x |", flush=True)
+
+        def ratio(d, v):
+            return float(np.median(np.array(d[v]) / np.array(d["plain"])))
+
+        print(f"| {env_id} | {benchmark_group(env_id).name} | {med['plain']:.2f} / "
+              f"{med['equivariant']:.2f} / {med['augment']:.2f} | "
+              f"{ratio(ms, 'equivariant'):.2f}x, {ratio(cpu, 'equivariant'):.2f}x | "
+              f"{ratio(ms, 'augment'):.2f}x, {ratio(cpu, 'augment'):.2f}x |", flush=True)
 
 
 if __name__ == "__main__":

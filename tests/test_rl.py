@@ -304,6 +304,7 @@ def test_tiny_run_writes_a_readable_log_and_a_seed_reproduces_it(tmp_path, env_i
     with open(tmp_path / "a" / "log.csv") as f:
         assert f.readline().strip().split(",") == list(COLUMNS)
     assert result.ms_per_step > 0 and result.agent.variant == variant
+    assert 0 < result.train_cpu_time <= result.wall_time * 2 + 0.5  # one torch thread (+ MuJoCo)
 
 
 def test_different_seeds_give_different_runs():

@@ -63,6 +63,8 @@ class TrainResult:
         config: what ``out/config.json`` holds.
         wall_time: seconds for the whole run; train_time: the same without evaluations.
         agent: the trained :class:`~torchsym.rl.SAC` or :class:`~torchsym.rl.DQN`.
+        train_cpu_time: CPU seconds of this process without evaluations (robust to other
+            processes on a shared machine, unlike ``train_time``).
     """
 
     steps: np.ndarray
@@ -72,11 +74,17 @@ class TrainResult:
     wall_time: float
     train_time: float
     agent: object = field(repr=False, default=None)
+    train_cpu_time: float = 0.0
 
     @property
     def ms_per_step(self) -> float:
         """Training milliseconds per environment step (acting, storing, updating)."""
         return 1e3 * self.train_time / max(1, self.config["steps"])
+
+    @property
+    def cpu_ms_per_step(self) -> float:
+        """As :attr:`ms_per_step`, in CPU time of this process."""
+        return 1e3 * self.train_cpu_time / max(1, self.config["steps"])
 
     def steps_to_threshold(self, threshold: float) -> int | None:
         """First evaluation step whose return is ``>= threshold``; ``None`` if never."""
@@ -303,15 +311,16 @@ def _loop(env, eval_env, agent, config: dict, cfg, out: Path | None, progress: b
     log = CsvLog(out / "log.csv" if out is not None else None)
     bar = tqdm(total=steps, disable=not progress, leave=False,
                desc=f"{config['env_id']} {config['agent']} seed={seed}")
-    start = time.perf_counter()
-    eval_time, recent, last_t, last_step = 0.0, [], start, 0
+    start, cpu_start = time.perf_counter(), time.process_time()
+    eval_time, eval_cpu, recent, last_t, last_step = 0.0, 0.0, [], start, 0
     try:
         for step in range(steps + 1):
             if step % eval_every == 0 or step == steps:
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 returns = run_eval()
                 now = time.perf_counter()
                 eval_time += now - t0
+                eval_cpu += time.process_time() - c0
                 log.write(step=step, episode=loop.episodes, eval_return=float(returns.mean()),
                           eval_std=float(returns.std()),
                           train_return=float(np.mean(recent)) if recent else None,
@@ -337,6 +346,7 @@ def _loop(env, eval_env, agent, config: dict, cfg, out: Path | None, progress: b
         bar.close()
         log.close()
     wall = time.perf_counter() - start
+    cpu = time.process_time() - cpu_start - eval_cpu
     curve_steps = np.array([r["step"] for r in log.rows])
     curve = np.array([r["eval_return"] for r in log.rows])
-    return TrainResult(curve_steps, curve, log.rows, config, wall, wall - eval_time, agent)
+    return TrainResult(curve_steps, curve, log.rows, config, wall, wall - eval_time, agent, cpu)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 
@@ -21,8 +22,10 @@ from torchsym.rl import (
     Augmenter,
     Batch,
     CsvLog,
+    DQNConfig,
     EnvLoop,
     ReplayBuffer,
+    SACConfig,
     area_under_curve,
     augment_batch,
     read_log,
@@ -371,3 +374,36 @@ def test_train_warns_about_an_approximate_symmetry():
     with pytest.warns(UserWarning, match="only approximate for mirror line 90 deg"):
         train("InvertedPendulum-v5", "equivariant", steps=5, eval_every=5, eval_episodes=1,
               progress=False)
+
+
+def _random_batch(n, d_obs, act):
+    return Batch(obs=torch.randn(n, d_obs), action=act, reward=torch.randn(n),
+                 next_obs=torch.randn(n, d_obs), terminated=torch.zeros(n))
+
+
+def test_equivariant_targets_follow_their_online_networks():
+    """Targets live in eval mode (cached weights): each copy / soft update must still reach them."""
+    spec, group, obs_rep, act_rep = spec_reps("CartPole-v1")
+    torch.manual_seed(0)
+    dqn = DQN("equivariant", obs_rep, act_rep, DQNConfig(hidden=(16, 16), target_every=3))
+    batch = _random_batch(8, obs_rep.size, torch.randint(0, 2, (8,)))
+    s = torch.randn(5, obs_rep.size)
+    for k in range(1, 7):
+        dqn.update(batch)
+        with torch.no_grad():
+            same = torch.allclose(dqn.target(s), dqn.q(s))
+        assert same == (k % 3 == 0), k  # equal right after each copy, apart in between
+    assert not dqn.target.training
+
+    spec, group, obs_rep, act_rep = spec_reps("InvertedPendulum-v5")
+    sac = SAC("equivariant", obs_rep, act_rep, [-3.0], [3.0], SACConfig(hidden=(16, 16), tau=0.5))
+    batch = _random_batch(8, obs_rep.size, torch.rand(8, 1) * 2 - 1)
+    s, a = torch.randn(5, obs_rep.size), torch.rand(5, 1)
+    for _ in range(3):
+        sac.update(batch)
+    with torch.no_grad():
+        for c, t in zip(sac.critics, sac.targets):
+            want = copy.deepcopy(c).train()  # an exact expansion of the target's coefficients
+            want.load_state_dict(t.state_dict())
+            assert torch.allclose(t(s, a), want(s, a), atol=1e-6)
+            assert not t.training

@@ -100,7 +100,8 @@ class DQN:
             self.q = EquivariantQNetwork(group, obs_rep, act_rep, hidden)
         else:
             self.q = mlp(obs_rep.size, self.n_actions, hidden)
-        self.target = copy.deepcopy(self.q).requires_grad_(False)
+        # Never trained: eval mode, so an equivariant target expands its weights once per copy.
+        self.target = copy.deepcopy(self.q).requires_grad_(False).eval()
         self.opt = torch.optim.Adam(self.q.parameters(), lr=cfg.lr)
         self.offset = torch.zeros(obs_rep.size) if offset is None else torch.as_tensor(
             np.asarray(offset, dtype=np.float32))
@@ -137,11 +138,14 @@ class DQN:
             batch = self.augmenter(batch, self.generator)
         cfg = self.config
         s, s2 = batch.obs - self.offset, batch.next_obs - self.offset
+        # one forward of the online network on [s; s']: its weights are built once per update
+        q_all = self.q(torch.cat([s, s2]))
+        q_s, q_s2 = q_all[: len(s)], q_all[len(s):].detach()
         with torch.no_grad():
-            best = self.q(s2).argmax(-1, keepdim=True)
+            best = q_s2.argmax(-1, keepdim=True)
             next_q = self.target(s2).gather(-1, best).squeeze(-1)
             y = batch.reward + cfg.gamma * (1.0 - batch.terminated) * next_q
-        q = self.q(s).gather(-1, batch.action[:, None]).squeeze(-1)
+        q = q_s.gather(-1, batch.action[:, None]).squeeze(-1)
         loss = F.smooth_l1_loss(q, y)
         self.opt.zero_grad(set_to_none=True)
         loss.backward()

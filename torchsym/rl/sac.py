@@ -153,7 +153,7 @@ class SAC:
         else:
             self.actor = PlainActor(d_obs, d_act, hidden, cfg.log_std_bounds)
             self.critics = nn.ModuleList([PlainCritic(d_obs, d_act, hidden) for _ in range(2)])
-        self.targets = copy.deepcopy(self.critics).requires_grad_(False)
+        self.targets = copy.deepcopy(self.critics).requires_grad_(False).eval()  # never trained
         self._critic_params = list(self.critics.parameters())
         self._target_params = list(self.targets.parameters())
         self.log_alpha = torch.tensor(math.log(cfg.init_alpha), requires_grad=True)
@@ -195,9 +195,13 @@ class SAC:
         if self.augmenter is not None:
             batch = self.augmenter(batch, self.generator)
         alpha = self.log_alpha.exp().detach()
+        # One actor forward on [s'; s] (the actor is unchanged until its own step below): its
+        # weights are built once per update. The s' half is detached for the critics' target.
+        mean, log_std = self._policy(torch.cat([batch.next_obs, batch.obs]))
+        n = len(batch.obs)
         with torch.no_grad():
             next_a, next_logp = squashed_sample(
-                *self._policy(batch.next_obs), self.scale, self.shift)
+                mean[:n].detach(), log_std[:n].detach(), self.scale, self.shift)
             soft_v = self._q(self.targets, batch.next_obs, next_a) - alpha * next_logp
             y = batch.reward + self.config.gamma * (1.0 - batch.terminated) * soft_v
         s = batch.obs - self.offset
@@ -206,7 +210,7 @@ class SAC:
         q_loss.backward()
         self.critic_opt.step()
 
-        a, logp = squashed_sample(*self._policy(batch.obs), self.scale, self.shift)
+        a, logp = squashed_sample(mean[n:], log_std[n:], self.scale, self.shift)
         self.critics.requires_grad_(False)  # the actor's gradient passes through, no weight grads
         pi_loss = (alpha * logp - self._q(self.critics, batch.obs, a)).mean()
         self.actor_opt.zero_grad(set_to_none=True)

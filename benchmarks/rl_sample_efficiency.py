@@ -32,6 +32,7 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
+import signal
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -158,6 +159,10 @@ def load_result(out: Path, env_id: str, variant: str, seed: int, task: Task) -> 
     return result
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def run_all(out: Path, tasks: dict[str, Task], variants, jobs: int) -> None:
     todo = [
         (env_id, variant, seed)
@@ -183,10 +188,20 @@ def run_all(out: Path, tasks: dict[str, Task], variants, jobs: int) -> None:
         for i, a in enumerate(args, 1):
             report(i, run_one(*a))
         return
-    with ProcessPoolExecutor(jobs, mp_context=get_context("spawn")) as pool:
+    # A killed benchmark must not leave its workers running (they would go on writing results,
+    # perhaps from older code, into OUT): SIGTERM becomes KeyboardInterrupt, which terminates them.
+    signal.signal(signal.SIGTERM, _interrupt)
+    pool = ProcessPoolExecutor(jobs, mp_context=get_context("spawn"))
+    try:
         futures = [pool.submit(run_one, *a) for a in args]
         for i, f in enumerate(as_completed(futures), 1):
             report(i, f.result())
+    except BaseException:
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
 
 
 # ----------------------------------------------------------------------------- summary

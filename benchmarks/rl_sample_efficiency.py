@@ -270,12 +270,13 @@ def summarise(out: Path, tasks: dict[str, Task], variants, quick: bool) -> str:
         "dAUC vs plain [95% CI] | ms/step | params |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
-    summary = {}
+    summary, done = {}, 0
     for env_id, task in tasks.items():
         per = {}
         for v in variants:
             results = [r for k in range(task.seeds)
                        if (r := load_result(out, env_id, v, k, task)) is not None]
+            done += len(results)
             if results:
                 per[v] = summarise_variant(results, task)
         if not per:
@@ -301,8 +302,6 @@ def summarise(out: Path, tasks: dict[str, Task], variants, quick: bool) -> str:
             )
         plot_curves(out / f"curves_{env_id}.png", env_id, task, per)
     planned = sum(t.seeds for t in tasks.values()) * len(variants)
-    done = sum(load_result(out, e, v, k, t) is not None
-               for e, t in tasks.items() for v in variants for k in range(t.seeds))
     if done < planned:
         lines[1:1] = ["", f"**Partial: {done} of the {planned} planned runs have finished**; "
                       "the benchmark resumes where it stopped when run again.", ""]

@@ -20,12 +20,10 @@ from __future__ import annotations
 
 import argparse
 import warnings
-from pathlib import Path
 
 import numpy as np
+from rl_sample_efficiency import RESULTS, group_path
 
-ROOT = Path(__file__).resolve().parents[1]
-GROUPS = ROOT / "benchmarks" / "results" / "rl_sample_efficiency" / "groups"
 ENVS = ("InvertedPendulum-v5", "CartPole-v1", "Reacher-v5")
 VARIANTS = ("plain", "equivariant", "augment")
 
@@ -34,14 +32,15 @@ def benchmark_group(env_id: str):
     from torchsym import Group
     from torchsym.envs.specs import get_spec
 
-    path = GROUPS / f"{env_id}.json"
+    path = group_path(RESULTS, env_id)
     if path.exists():
         return Group.load(path)
     group = get_spec(env_id).default_group()
     return group if group.is_finite else group.discretize(8)
 
 
-def measure(env_id: str, repeats: int, steps: int) -> dict[str, list[float]]:
+def measure(env_id: str, repeats: int, steps: int) -> tuple[dict, dict]:
+    """``(wall ms/step, CPU ms/step)``, each ``{variant: [one per repeat]}``."""
     from torchsym.rl import train
 
     group = benchmark_group(env_id)

@@ -376,17 +376,12 @@ def test_train_warns_about_an_approximate_symmetry():
               progress=False)
 
 
-def _random_batch(n, d_obs, act):
-    return Batch(obs=torch.randn(n, d_obs), action=act, reward=torch.randn(n),
-                 next_obs=torch.randn(n, d_obs), terminated=torch.zeros(n))
-
-
 def test_equivariant_targets_follow_their_online_networks():
     """Targets live in eval mode (cached weights): each copy / soft update must still reach them."""
     spec, group, obs_rep, act_rep = spec_reps("CartPole-v1")
     torch.manual_seed(0)
     dqn = DQN("equivariant", obs_rep, act_rep, DQNConfig(hidden=(16, 16), target_every=3))
-    batch = _random_batch(8, obs_rep.size, torch.randint(0, 2, (8,)))
+    batch = random_batch(obs_rep.size, None, n=8)
     s = torch.randn(5, obs_rep.size)
     for k in range(1, 7):
         dqn.update(batch)
@@ -397,7 +392,7 @@ def test_equivariant_targets_follow_their_online_networks():
 
     spec, group, obs_rep, act_rep = spec_reps("InvertedPendulum-v5")
     sac = SAC("equivariant", obs_rep, act_rep, [-3.0], [3.0], SACConfig(hidden=(16, 16), tau=0.5))
-    batch = _random_batch(8, obs_rep.size, torch.rand(8, 1) * 2 - 1)
+    batch = random_batch(obs_rep.size, 1, n=8)
     s, a = torch.randn(5, obs_rep.size), torch.rand(5, 1)
     for _ in range(3):
         sac.update(batch)

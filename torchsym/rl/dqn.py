@@ -140,7 +140,7 @@ class DQN:
         s, s2 = batch.obs - self.offset, batch.next_obs - self.offset
         # one forward of the online network on [s; s']: its weights are built once per update
         q_all = self.q(torch.cat([s, s2]))
-        q_s, q_s2 = q_all[: len(s)], q_all[len(s):].detach()
+        q_s, q_s2 = q_all[: len(s)], q_all[len(s):]  # q_s2 is only read under no_grad
         with torch.no_grad():
             best = q_s2.argmax(-1, keepdim=True)
             next_q = self.target(s2).gather(-1, best).squeeze(-1)

@@ -196,12 +196,11 @@ class SAC:
             batch = self.augmenter(batch, self.generator)
         alpha = self.log_alpha.exp().detach()
         # One actor forward on [s'; s] (the actor is unchanged until its own step below): its
-        # weights are built once per update. The s' half is detached for the critics' target.
+        # weights are built once per update. The s' half only feeds the critics' target (no_grad).
         mean, log_std = self._policy(torch.cat([batch.next_obs, batch.obs]))
         n = len(batch.obs)
         with torch.no_grad():
-            next_a, next_logp = squashed_sample(
-                mean[:n].detach(), log_std[:n].detach(), self.scale, self.shift)
+            next_a, next_logp = squashed_sample(mean[:n], log_std[:n], self.scale, self.shift)
             soft_v = self._q(self.targets, batch.next_obs, next_a) - alpha * next_logp
             y = batch.reward + self.config.gamma * (1.0 - batch.terminated) * soft_v
         s = batch.obs - self.offset

@@ -4,7 +4,8 @@
 
 For every setting the paper reports, collect the end-effector buffer with the exploration actor,
 run torchsym's paper mode with the paper's parameters, and the calibrated mode (no parameter;
-on the same buffer, for ``--seeds`` seeds). The table replaces the block between the markers
+on the same buffer, for ``--seeds`` seeds; ``split="blocks"``, as ``discover(env_id)`` does, since
+the buffers keep the exploration's stream order). The table replaces the block between the markers
 ``<!-- reproduction:start -->`` and ``<!-- reproduction:end -->`` of the README. Every number in
 it is computed here; ``--quick`` shrinks the buffers tenfold (a smoke test, not the table).
 """
@@ -52,21 +53,21 @@ def run(quick: bool, seeds: int, envs: set[str] | None = None) -> list[str]:
     rows = ["| env | buffer / tests / ε | the paper's claim | torchsym paper mode | torchsym calibrated "
             f"({seeds} seeds) |", "|---|---|---|---|---|"]
     buffers: dict[tuple, object] = {}
+    calibrated_groups: dict[tuple, list[str]] = {}
     for env, size, tests, eps, claim in SETTINGS:
         if envs is not None and env not in envs:
             continue
         n = max(100, size // 10) if quick else size
-        key = (env, n)
         t0 = time.perf_counter()
-        if key not in buffers:
-            buffers[key] = collect(env, n, seed=0, progress=False)
-        pts = buffers[key]
+        for seed in range(seeds):  # rows of one env and size share their buffers (and the calibrated column)
+            if (env, n, seed) not in buffers:
+                buffers[env, n, seed] = collect(env, n, seed=seed, progress=False)
+        pts = buffers[env, n, 0]
         paper = torchsym.discover(pts, method="paper", epsilon=eps, num_tests=tests)
-        groups = []
-        for seed in range(seeds):
-            buf = pts if seed == 0 else collect(env, n, seed=seed, progress=False)
-            groups.append(torchsym.discover(buf, seed=seed).group.name)
-        calibrated = ", ".join(groups)
+        if (env, n) not in calibrated_groups:
+            calibrated_groups[env, n] = [torchsym.discover(buffers[env, n, seed], seed=seed, split="blocks").group.name
+                                         for seed in range(seeds)]
+        calibrated = ", ".join(calibrated_groups[env, n])
         rows.append(f"| {env} | {n} / {tests} / {eps:g} | {claim} | {summarise_paper(paper)} | {calibrated} |")
         print(rows[-1], f"({time.perf_counter() - t0:.1f} s)", flush=True)
     return rows

@@ -120,3 +120,53 @@ def test_float64_and_numpy_inputs_agree():
     a = torchsym.discover(pts.double(), seed=1).group
     b = torchsym.discover(pts.numpy(), seed=1).group
     assert a.name == b.name == "D3"
+
+
+def _walks(n_walks, length, step, seed):
+    """Short random walks from uniform starts in the unit disc, rows in stream (time) order."""
+    g = torch.Generator().manual_seed(seed)
+    r = torch.rand(n_walks, 1, generator=g, dtype=torch.float64).sqrt()
+    a = torch.rand(n_walks, 1, generator=g, dtype=torch.float64) * 2 * math.pi
+    start = torch.cat([r * a.cos(), r * a.sin()], 1)
+    steps = torch.randn(n_walks, length, 2, generator=g, dtype=torch.float64) * step
+    return (start[:, None] + steps.cumsum(1)).reshape(-1, 2)
+
+
+def test_block_split_keeps_whole_blocks_together():
+    from torchsym.discovery.calibration import BLOCKS, _halves
+
+    pts = torch.arange(1000, dtype=torch.float64)[:, None].repeat(1, 2)  # row i holds i
+    halves = _halves(pts, "blocks", torch.Generator().manual_seed(0))
+    rows = [h[:, 0].long() for h in halves]
+    assert sorted(torch.cat(rows).tolist()) == list(range(1000))
+    block = torch.arange(1000) * BLOCKS // 1000
+    owner = torch.zeros(1000, dtype=torch.long)
+    owner[rows[1]] = 1
+    for b in range(BLOCKS):  # every block lies wholly in one half, and each half has half the blocks
+        assert owner[block == b].unique().numel() == 1
+    assert int(owner[torch.searchsorted(block, torch.arange(BLOCKS))].sum()) == BLOCKS // 2
+    again = _halves(pts, "blocks", torch.Generator().manual_seed(0))
+    assert all(torch.equal(a, b) for a, b in zip(halves, again))
+
+
+def test_block_split_gives_trajectory_buffers_an_honest_tolerance():
+    # at random, a held-out point's trajectory neighbours (0.01 away) are in the reference, so
+    # the identity looks far better than a fresh walk would and the tolerance comes out tight
+    pts = _walks(200, 10, 0.01, seed=0)
+    rand = torchsym.discover(pts, seed=0, split="random").params
+    blocks = torchsym.discover(pts, seed=0, split="blocks").params
+    assert rand["split"] == "random" and blocks["split"] == "blocks"
+    assert blocks["median_radius"] > 2.5 * rand["median_radius"]
+
+
+def test_block_split_changes_nothing_on_independent_points():
+    pts = demo_points("square", 2000, seed=1)
+    rand = torchsym.discover(pts, seed=1, split="random")
+    blocks = torchsym.discover(pts, seed=1, split="blocks")
+    assert rand.group.name == blocks.group.name == "D4"
+    assert 0.75 < blocks.params["median_radius"] / rand.params["median_radius"] < 1.33
+
+
+def test_split_is_validated():
+    with pytest.raises(ValueError, match="split"):
+        torchsym.discover(demo_points("square", 500), split="halves")

@@ -292,8 +292,9 @@ def test_discover_takes_an_env_id():
 
     rep = torchsym.discover("Reacher-v5", buffer_size=600, progress=False)
     assert rep.num_points == 600 and rep.group.name == "O(2)"
+    assert rep.params["split"] == "blocks"  # the explored buffer is in stream order
     kin = torchsym.discover("Reacher-v5", buffer_size=600, source="kinematics")
-    assert kin.group.name == "O(2)"
+    assert kin.group.name == "O(2)" and kin.params["split"] == "random"
     with pytest.raises(ValueError, match="source must be 'explore' or 'kinematics'"):
         torchsym.discover("Reacher-v5", buffer_size=600, source="magic")
     with pytest.raises(ValueError, match="buffer_size applies to an env id"):

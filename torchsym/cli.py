@@ -38,7 +38,7 @@ def _discover(args) -> int:
         raise SystemExit("torchsym: error: give either ENV_ID / POINTS or --demo, not both")
     out = _check_out(args)
     kwargs = dict(method=args.method, epsilon=args.epsilon, threshold=args.threshold, num_tests=args.num_tests,
-                  seed=args.seed, device=args.device)
+                  seed=args.seed, device=args.device, split=args.split)
     try:
         if args.demo is not None:
             n = args.buffer_size or 2000
@@ -184,6 +184,10 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--threshold", type=float, default=None, help="acceptance threshold Delta (paper default 0.5)")
     d.add_argument("--num-tests", type=int, default=None, help="test points per candidate")
     d.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    d.add_argument("--split", choices=("random", "blocks"), default=None,
+                   help="calibrated mode: split the buffer into held-out halves at random (independent "
+                        "points) or in blocks of consecutive rows (points along trajectories); default: "
+                        "blocks for an explored env, random otherwise")
     d.add_argument("--device", default=None, help="torch device, e.g. cpu or cuda")
     d.add_argument("--out", default=None, help="folder to write report.json, group.json and report.png into")
     d.add_argument("--force", action="store_true", help="allow writing into a non-empty --out folder")

@@ -8,6 +8,7 @@ import torch
 
 from .._checks import as_points, check_int, check_positive, check_unit_interval, resolve_device
 from .calibrated import calibrated_discover
+from .calibration import SPLITS
 from .paper import paper_discover
 from .report import SymmetryReport
 
@@ -32,7 +33,7 @@ def _validate(method, epsilon, threshold, num_tests, angle_increment, seed):
 def discover(points, *, method: str = "calibrated", epsilon: float | None = None,
              threshold: float | None = None, num_tests: int | None = None,
              angle_increment: float = 0.034, seed: int = 0, device=None, buffer_size: int | None = None,
-             source: str = "explore", progress: bool = True) -> SymmetryReport:
+             source: str = "explore", progress: bool = True, split: str | None = None) -> SymmetryReport:
     """Find the rotations and reflections (about the origin) that map a point buffer into itself.
 
     Args:
@@ -62,11 +63,21 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
             (joint configurations sampled within their limits, end effector by batched forward
             kinematics from the env's MJCF: a noise-free buffer of the reachable workspace).
         progress: with an env id, show a progress bar while collecting.
+        split: how the calibrated mode splits the buffer into reference and held-out halves:
+            ``"random"`` (points drawn independently) or ``"blocks"`` (64 contiguous blocks of
+            rows, half of them to each side: for a buffer in trajectory order, whose
+            neighbouring rows are correlated). Default: ``"blocks"`` for an env id with
+            ``source="explore"`` (the buffer keeps the exploration's stream order), else
+            ``"random"``. Buffers of fewer than 128 rows are always split at random.
 
     Returns:
         A :class:`SymmetryReport`; ``report.group`` is the exact group found.
     """
     epsilon, threshold, num_tests, inc = _validate(method, epsilon, threshold, num_tests, angle_increment, seed)
+    if split is not None and split not in SPLITS:
+        raise ValueError(f"split must be one of {SPLITS} or None, got {split!r}")
+    if split is None:
+        split = "blocks" if isinstance(points, str) and source == "explore" else "random"
     if isinstance(points, str):
         points = _collect(points, buffer_size, source, seed, progress)
     elif buffer_size is not None:
@@ -76,7 +87,7 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
     gen = torch.Generator().manual_seed(seed)  # every random draw goes through it
     if method == "paper":
         return paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed)
-    return calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed)
+    return calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, split)
 
 
 def _collect(env_id: str, buffer_size, source: str, seed: int, progress: bool):

@@ -37,11 +37,11 @@ def _dedupe_axes(axes: list[torch.Tensor], tol: float = 1e-3) -> list[torch.Tens
     return out
 
 
-def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> SymmetryReport:
+def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, split="random") -> SymmetryReport:
     n, d = pts.shape
     timings = {}
     t0 = time.perf_counter()
-    cal = calibrate(pts, num_tests=num_tests, generator=gen)
+    cal = calibrate(pts, num_tests=num_tests, generator=gen, split=split)
     if epsilon is not None:  # a fixed radius instead of the adaptive one
         cal = cal.with_fixed_radius(epsilon)
     if threshold is not None:
@@ -101,7 +101,7 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> S
     params = {"method": "calibrated", "scale": cal.scale, "knn": KNN, "median_radius": cal.median_radius,
               "baseline": cal.baseline, "threshold": cal.threshold, "num_tests": cal.num_tests,
               "reference_points": int(cal.folds[0].reference.shape[0]), "angle_increment": step, "snap_atol": atol,
-              "seed": seed, "device": str(pts.device), "epsilon": epsilon}
+              "seed": seed, "device": str(pts.device), "epsilon": epsilon, "split": split}
     return SymmetryReport("calibrated", d, n, params, [r for _, r in results],
                           describe_elements(group, test), group, timings, point_sample(pts, gen))
 

@@ -4,10 +4,16 @@ The paper fixes a tolerance ``epsilon`` and accepts a candidate when more than `
 its transformed test points land within ``epsilon`` of the buffer. Both numbers depend on the
 scale, the density and the shape of the buffer (its Sec. IV-B). Here:
 
-1. **Split.** The buffer is split at random into two halves; each half in turn is the
-   *reference* (what "in the buffer" means) and the other the *held-out* test points (two-fold
-   cross-fitting, so every point is a test once). The identity is then a real test: a held-out
-   point is not in the reference set and matches it only as well as sampling allows.
+1. **Split.** The buffer is split into two halves; each half in turn is the *reference* (what
+   "in the buffer" means) and the other the *held-out* test points (two-fold cross-fitting, so
+   every point is a test once). The identity is then a real test: a held-out point is not in the
+   reference set and matches it only as well as sampling allows. ``split="random"`` splits the
+   rows at random (points drawn independently); ``split="blocks"`` cuts the rows into
+   ``BLOCKS`` contiguous blocks and gives half of the blocks, chosen at random, to each half. A
+   buffer recorded along trajectories needs the latter: at random, a held-out point's neighbours
+   on its own trajectory sit in the reference, so the identity looks better than a fresh run of
+   the explorer would, and the tolerance comes out too tight (3-9x on short random walks in a
+   disc: a true symmetry, which maps held-out points to where *another* run would go, fails).
 2. **Density-adaptive scale.** Each reference point ``b`` gets the radius ``s * rho_k(b)``, its
    ``k``-th nearest-neighbour distance times one global factor ``s``, so sparse regions get wide
    balls and dense regions narrow ones. ``s`` is set so that the identity hits a fraction
@@ -38,6 +44,8 @@ __all__ = ["Calibration", "calibrate", "decision_threshold"]
 COVERAGE = 0.98  # the identity's target hit rate on held-out points
 RADIUS_QUANTILE, RADIUS_CAP = 0.9, 3.0  # no k-NN radius above 3x the 90th percentile of them
 KNN = 8  # neighbours for the local scale
+BLOCKS = 64  # contiguous row blocks of split="blocks" (~ one episode each on a 1000-point buffer)
+SPLITS = ("random", "blocks")
 Z = 4.5  # one-sided z: many candidates (and every closure element) are tested
 
 
@@ -89,11 +97,24 @@ def decision_threshold(baseline: float, num_tests: int, z: float = Z) -> float:
     return 1.0 - (m0 + max(0.5 * m0, z * sigma))
 
 
-def calibrate(points: torch.Tensor, *, num_tests: int | None, generator: torch.Generator,
-              max_reference: int = 8192, max_tests: int = 2048) -> Calibration:
+def _halves(points: torch.Tensor, split: str, generator: torch.Generator) -> list[torch.Tensor]:
     n = points.shape[0]
-    perm = torch.randperm(n, generator=generator).to(points.device)
-    halves = [points[perm[: n // 2]], points[perm[n // 2 :]]]
+    if split == "random" or n < 2 * BLOCKS:
+        perm = torch.randperm(n, generator=generator).to(points.device)
+        return [points[perm[: n // 2]], points[perm[n // 2 :]]]
+    block = torch.arange(n) * BLOCKS // n  # (n,) block of each row, in row order
+    first = torch.zeros(BLOCKS, dtype=torch.bool)
+    first[torch.randperm(BLOCKS, generator=generator)[: BLOCKS // 2]] = True
+    side = first[block].to(points.device)
+    # each half in random row order, so that taking its first rows as tests is a random draw
+    return [h[torch.randperm(h.shape[0], generator=generator).to(points.device)]
+            for h in (points[side], points[~side])]
+
+
+def calibrate(points: torch.Tensor, *, num_tests: int | None, generator: torch.Generator,
+              split: str = "random", max_reference: int = 8192, max_tests: int = 2048) -> Calibration:
+    n = points.shape[0]
+    halves = _halves(points, split, generator)
     total = min(n, num_tests if num_tests is not None else max_tests)
     per_fold = [total // 2 + (total % 2), total // 2]
     raw = []

@@ -41,6 +41,15 @@ def test_discover_points_file_paper_method(tmp_path, capsys):
     assert "D1" in capsys.readouterr().out
 
 
+def test_discover_split_option(tmp_path):
+    path, out = tmp_path / "pts.npy", tmp_path / "run"
+    np.save(path, demo_points("square", 600).numpy())
+    assert main(["discover", str(path), "--split", "blocks", "--out", str(out)]) == 0
+    assert json.loads((out / "report.json").read_text())["params"]["split"] == "blocks"
+    with pytest.raises(SystemExit):
+        main(["discover", str(path), "--split", "sideways"])
+
+
 def test_existing_out_is_not_overwritten(tmp_path):
     out = tmp_path / "run"
     out.mkdir()

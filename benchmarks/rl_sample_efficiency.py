@@ -5,7 +5,10 @@
 
 Per environment (SAC on InvertedPendulum-v5 and Reacher-v5, Double DQN on CartPole-v1), each
 variant (plain, equivariant, augment; the same hyper-parameters, ``torchsym.rl.DEFAULTS``, tuned
-on the plain agent only) is trained for a fixed step budget from each seed. Measured per run:
+on the plain agent only) is trained for a fixed step budget from each seed. A fourth variant,
+``equivariant-matched``, is the equivariant agent with ``equivariant_width="matched"``: hidden
+widths times ``sqrt(|G|)``, about plain's parameter count (at equal widths an equivariant layer
+has ``1/|G|`` of plain's coefficients). Measured per run:
 
 * steps until the evaluation return (mean over the evaluation episodes, deterministic policy)
   first reaches the threshold; a run that never does is *censored* at the budget;
@@ -43,7 +46,14 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-VARIANTS = ("plain", "equivariant", "augment")
+VARIANTS = ("plain", "equivariant", "augment", "equivariant-matched")
+AGENTS = {  # benchmark variant -> (train()'s agent, extra hyper-parameters)
+    "plain": ("plain", {}),
+    "equivariant": ("equivariant", {}),
+    "augment": ("augment", {}),
+    # the equivariant networks at sqrt(|G|) x the widths: about plain's parameter count
+    "equivariant-matched": ("equivariant", {"equivariant_width": "matched"}),
+}
 RESULTS = ROOT / "benchmarks" / "results" / "rl_sample_efficiency"
 
 
@@ -85,8 +95,9 @@ def run_one(out: str, env_id: str, variant: str, seed: int, task: dict) -> dict:
     from torchsym import Group
 
     group = Group.load(group_path(Path(out), env_id))
-    r = train(env_id, variant, steps=task["budget"], seed=seed, out=folder, group=group,
-              eval_every=task["eval_every"], eval_episodes=task["eval_episodes"], progress=False)
+    agent, extra = AGENTS[variant]
+    r = train(env_id, agent, steps=task["budget"], seed=seed, out=folder, group=group,
+              eval_every=task["eval_every"], eval_episodes=task["eval_episodes"], progress=False, **extra)
     result = {
         "env_id": env_id, "variant": variant, "seed": seed, "task": task,
         "steps_to_threshold": r.steps_to_threshold(task["threshold"]),
@@ -257,14 +268,16 @@ def fmt_ratio(c: dict, s: dict, base: dict) -> str:
 
 def summarise(out: Path, tasks: dict[str, Task], variants, quick: bool) -> str:
     lines = [
-        "# RL sample efficiency: plain vs equivariant vs augment" + (" (--quick)" if quick else ""),
+        "# RL sample efficiency: plain vs equivariant vs augment (vs equivariant-matched)"
+        + (" (--quick)" if quick else ""),
         "",
         "Same hyper-parameters for every variant (tuned on plain). Steps: first evaluation step "
         "whose mean return reaches the threshold; runs that never do are censored at the budget "
         "(counted as the budget). Ratio: median steps / plain's median steps, 95 % paired "
         "bootstrap over seeds (< 1 is better). AUC: mean evaluation return over the budget; "
         "dAUC: median AUC - plain's (> 0 is better). ms/step: training wall-clock per env step "
-        "(evaluation excluded), median over seeds, 1 torch thread per run.",
+        "(evaluation excluded), median over seeds, 1 torch thread per run. equivariant-matched: "
+        "the equivariant agent at sqrt(|G|) x the hidden widths (about plain's parameters).",
         "",
         "| env | variant | reached | median steps | ratio vs plain [95% CI] | median AUC | "
         "dAUC vs plain [95% CI] | ms/step | params |",

@@ -32,6 +32,8 @@ from torchsym.rl import (
     steps_to_threshold,
     train,
 )
+from torchsym.nn import EquivariantLinear
+from torchsym.rl.networks import hidden_widths
 from torchsym.rl.sac import squashed_sample
 
 ATOL = 1e-5
@@ -250,6 +252,39 @@ def test_equivariant_dqn_permutes_q_values():
         assert torch.allclose(agent.q(-s), agent.q(s).flip(-1), atol=ATOL)
         assert not torch.allclose(agent.q(s), agent.q(s).flip(-1), atol=1e-3)
     assert all(agent.greedy(-x.numpy()) == 1 - agent.greedy(x.numpy()) for x in s[:8])
+
+
+def _hidden_coefficients(net) -> int:
+    """Coefficients of the layers between two hidden layers (weights and biases)."""
+    layers = [m for m in net.modules() if isinstance(m, (torch.nn.Linear, EquivariantLinear))]
+    return sum(p.numel() for m in layers[1:-1] for p in m.parameters())
+
+
+@pytest.mark.parametrize("env_id", ["CartPole-v1", "Reacher-v5"])
+def test_matched_width_gives_about_plain_parameters(env_id):
+    _, _, obs_rep, act_rep = spec_reps(env_id)  # D1 and D8
+    if env_id == "CartPole-v1":
+        def make(variant, width):
+            return DQN(variant, obs_rep, act_rep, DQNConfig(equivariant_width=width)).q
+    else:
+        def make(variant, width):
+            return SAC(variant, obs_rep, act_rep, -np.ones(act_rep.size), np.ones(act_rep.size),
+                       SACConfig(equivariant_width=width)).critics[0]
+    plain = _hidden_coefficients(make("plain", "matched"))  # plain ignores the rule
+    assert plain == _hidden_coefficients(make("plain", "same"))
+    same = _hidden_coefficients(make("equivariant", "same"))
+    matched = _hidden_coefficients(make("equivariant", "matched"))
+    assert same < 0.6 * plain  # 1/|G| of plain's at equal widths
+    assert 0.9 < matched / plain < 1.2
+
+
+def test_width_rule_is_validated():
+    assert hidden_widths((64, 64), 2, "matched") == (92, 92)
+    assert hidden_widths((128,), 16, "matched") == (512,)
+    with pytest.raises(ValueError, match="equivariant_width"):
+        hidden_widths((64,), 2, "wide")
+    with pytest.raises(ValueError, match="equivariant_width"):
+        train("InvertedPendulum-v5", "plain", steps=10, progress=False, equivariant_width="wide")
 
 
 def test_dqn_epsilon_schedule():

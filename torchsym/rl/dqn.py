@@ -49,6 +49,10 @@ class DQNConfig:
         buffer_size: replay capacity.
         learning_starts: uniformly random actions (and no updates) for this many steps.
         updates_per_step: gradient updates per environment step after ``learning_starts``.
+        equivariant_width: ``"same"`` (the equivariant networks get these widths, so about
+            ``1/|G|`` of plain's hidden-layer parameters) or ``"matched"`` (widths times
+            ``sqrt(|G|)``: about plain's parameter count, at more arithmetic per step). Plain and
+            augmenting agents ignore it.
     """
 
     hidden: tuple[int, ...] = (128, 128)
@@ -63,6 +67,7 @@ class DQNConfig:
     buffer_size: int = 50_000
     learning_starts: int = 1000
     updates_per_step: int = 1
+    equivariant_width: str = "same"
 
 
 class DQN:
@@ -95,7 +100,8 @@ class DQN:
         self.config = cfg = config or DQNConfig()
         group = obs_rep.group
         self.n_actions = act_rep.size
-        hidden = hidden_widths(cfg.hidden, group.order)
+        rule = cfg.equivariant_width if variant == "equivariant" else "same"
+        hidden = hidden_widths(cfg.hidden, group.order, rule)
         if variant == "equivariant":
             self.q = EquivariantQNetwork(group, obs_rep, act_rep, hidden)
         else:

@@ -24,15 +24,27 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-__all__ = ["VARIANTS", "PlainActor", "PlainCritic", "hidden_widths", "mlp"]
+__all__ = ["VARIANTS", "WIDTHS", "PlainActor", "PlainCritic", "hidden_widths", "mlp"]
 
 VARIANTS = ("plain", "equivariant", "augment")
 """The agent variants: plain networks, equivariant networks, plain networks + augmentation."""
 
 
-def hidden_widths(hidden: Sequence[int], order: int) -> tuple[int, ...]:
-    """Each width rounded up to a multiple of the group order ``order``."""
-    return tuple(int(math.ceil(w / order) * order) for w in hidden)
+WIDTHS = ("same", "matched")
+"""Width rules of the equivariant networks (``equivariant_width`` of the agent configs)."""
+
+
+def hidden_widths(hidden: Sequence[int], order: int, rule: str = "same") -> tuple[int, ...]:
+    """Each width rounded up to a multiple of the group order ``order``.
+
+    ``rule="matched"`` first multiplies it by ``sqrt(order)``: a layer between ``w / |G|`` regular
+    channels holds ``w**2 / |G|`` coefficients, so ``w * sqrt(|G|)`` neurons give about the
+    parameter count of a plain ``w``-wide layer (and about ``|G|`` times its arithmetic).
+    """
+    if rule not in WIDTHS:
+        raise ValueError(f"equivariant_width must be one of {WIDTHS}, got {rule!r}")
+    scale = math.sqrt(order) if rule == "matched" else 1.0
+    return tuple(int(math.ceil(w * scale / order - 1e-9) * order) for w in hidden)
 
 
 def mlp(in_size: int, out_size: int, hidden: Sequence[int]) -> nn.Sequential:

@@ -60,6 +60,10 @@ class SACConfig:
         buffer_size: replay capacity.
         learning_starts: uniformly random actions (and no updates) for this many steps.
         updates_per_step: gradient updates per environment step after ``learning_starts``.
+        equivariant_width: ``"same"`` (the equivariant networks get these widths, so about
+            ``1/|G|`` of plain's hidden-layer parameters) or ``"matched"`` (widths times
+            ``sqrt(|G|)``: about plain's parameter count, at more arithmetic per step). Plain and
+            augmenting agents ignore it.
     """
 
     hidden: tuple[int, ...] = (128, 128)
@@ -72,6 +76,7 @@ class SACConfig:
     buffer_size: int = 200_000
     learning_starts: int = 1000
     updates_per_step: int = 1
+    equivariant_width: str = "same"
 
 
 def squashed_sample(
@@ -141,7 +146,8 @@ class SAC:
         self.scale, self.shift = (high - low) / 2, (high + low) / 2
         group = obs_rep.group
         d_obs, d_act = obs_rep.size, act_rep.size
-        hidden = hidden_widths(cfg.hidden, group.order)
+        rule = cfg.equivariant_width if variant == "equivariant" else "same"
+        hidden = hidden_widths(cfg.hidden, group.order, rule)
         if variant == "equivariant":
             _check_squash_equivariant(act_rep, self.scale, self.shift)
             self.actor = EquivariantActor(

@@ -14,6 +14,7 @@ import torch
 from torchsym.envs.specs import get_spec
 from torchsym.groups import Group
 from torchsym.groups import representations as reps
+from torchsym.nn import EquivariantLinear
 from torchsym.rl import (
     COLUMNS,
     DQN,
@@ -32,7 +33,6 @@ from torchsym.rl import (
     steps_to_threshold,
     train,
 )
-from torchsym.nn import EquivariantLinear
 from torchsym.rl.networks import hidden_widths
 from torchsym.rl.sac import squashed_sample
 

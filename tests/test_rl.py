@@ -285,6 +285,9 @@ def test_width_rule_is_validated():
         hidden_widths((64,), 2, "wide")
     with pytest.raises(ValueError, match="equivariant_width"):
         train("InvertedPendulum-v5", "plain", steps=10, progress=False, equivariant_width="wide")
+    _, _, obs_rep, act_rep = spec_reps("CartPole-v1")
+    with pytest.raises(ValueError, match="equivariant_width"):  # refused by a plain agent too
+        DQN("plain", obs_rep, act_rep, DQNConfig(equivariant_width="wide"))
 
 
 def test_dqn_epsilon_schedule():

@@ -28,7 +28,7 @@ from torch import nn
 from torchsym.groups.representations import Representation
 from torchsym.models import EquivariantQNetwork
 from torchsym.rl.augment import Augmenter
-from torchsym.rl.networks import VARIANTS, hidden_widths, mlp
+from torchsym.rl.networks import VARIANTS, mlp, variant_widths
 from torchsym.rl.replay import Batch
 
 __all__ = ["DQN", "DQNConfig"]
@@ -100,8 +100,7 @@ class DQN:
         self.config = cfg = config or DQNConfig()
         group = obs_rep.group
         self.n_actions = act_rep.size
-        rule = cfg.equivariant_width if variant == "equivariant" else "same"
-        hidden = hidden_widths(cfg.hidden, group.order, rule)
+        hidden = variant_widths(cfg.hidden, group.order, variant, cfg.equivariant_width)
         if variant == "equivariant":
             self.q = EquivariantQNetwork(group, obs_rep, act_rep, hidden)
         else:

@@ -24,7 +24,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-__all__ = ["VARIANTS", "WIDTHS", "PlainActor", "PlainCritic", "hidden_widths", "mlp"]
+__all__ = ["VARIANTS", "WIDTHS", "PlainActor", "PlainCritic", "hidden_widths", "mlp", "variant_widths"]
 
 VARIANTS = ("plain", "equivariant", "augment")
 """The agent variants: plain networks, equivariant networks, plain networks + augmentation."""
@@ -45,6 +45,13 @@ def hidden_widths(hidden: Sequence[int], order: int, rule: str = "same") -> tupl
         raise ValueError(f"equivariant_width must be one of {WIDTHS}, got {rule!r}")
     scale = math.sqrt(order) if rule == "matched" else 1.0
     return tuple(int(math.ceil(w * scale / order - 1e-9) * order) for w in hidden)
+
+
+def variant_widths(hidden: Sequence[int], order: int, variant: str, rule: str) -> tuple[int, ...]:
+    """The hidden widths of an agent variant: ``rule`` applies to the equivariant networks only."""
+    if rule not in WIDTHS:
+        raise ValueError(f"equivariant_width must be one of {WIDTHS}, got {rule!r}")
+    return hidden_widths(hidden, order, rule if variant == "equivariant" else "same")
 
 
 def mlp(in_size: int, out_size: int, hidden: Sequence[int]) -> nn.Sequential:

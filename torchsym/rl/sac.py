@@ -39,7 +39,7 @@ from torch import nn
 from torchsym.groups.representations import Representation
 from torchsym.models import EquivariantActor, EquivariantCritic
 from torchsym.rl.augment import Augmenter
-from torchsym.rl.networks import VARIANTS, PlainActor, PlainCritic, hidden_widths
+from torchsym.rl.networks import VARIANTS, PlainActor, PlainCritic, variant_widths
 from torchsym.rl.replay import Batch
 
 __all__ = ["SAC", "SACConfig", "squashed_sample"]
@@ -146,8 +146,7 @@ class SAC:
         self.scale, self.shift = (high - low) / 2, (high + low) / 2
         group = obs_rep.group
         d_obs, d_act = obs_rep.size, act_rep.size
-        rule = cfg.equivariant_width if variant == "equivariant" else "same"
-        hidden = hidden_widths(cfg.hidden, group.order, rule)
+        hidden = variant_widths(cfg.hidden, group.order, variant, cfg.equivariant_width)
         if variant == "equivariant":
             _check_squash_equivariant(act_rep, self.scale, self.shift)
             self.actor = EquivariantActor(

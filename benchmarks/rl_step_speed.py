@@ -5,7 +5,8 @@
 The sample-efficiency benchmark reports each run's ms/step, but its runs live in different
 processes, minutes apart, on a shared machine. This one measures the ratio the issue asks for in
 one process: for each environment, ``torchsym.rl.train`` runs each variant (plain, equivariant,
-augment; the benchmark's hyper-parameters and groups) for ``--steps`` steps, the variants
+augment, equivariant-matched; the benchmark's variants, hyper-parameters and groups) for
+``--steps`` steps, the variants
 interleaved, ``--repeats`` times; updates start after 200 steps so the figure is dominated by
 training steps (act, env step, store, one update), and evaluations are excluded. Reported:
 median ms/step per variant (wall-clock) and the median of the per-repeat ratios to plain, in
@@ -22,10 +23,9 @@ import argparse
 import warnings
 
 import numpy as np
-from rl_sample_efficiency import RESULTS, group_path
+from rl_sample_efficiency import AGENTS, RESULTS, VARIANTS, group_path
 
 ENVS = ("InvertedPendulum-v5", "CartPole-v1", "Reacher-v5")
-VARIANTS = ("plain", "equivariant", "augment")
 
 
 def benchmark_group(env_id: str):
@@ -48,10 +48,11 @@ def measure(env_id: str, repeats: int, steps: int) -> tuple[dict, dict]:
     cpu: dict[str, list[float]] = {v: [] for v in VARIANTS}
     for r in range(repeats):
         for v in VARIANTS:
+            agent, extra = AGENTS[v]
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)  # the pendulum's approximate mirror
-                result = train(env_id, v, steps=steps, seed=r, group=group, eval_every=steps,
-                               eval_episodes=1, progress=False, learning_starts=200)
+                result = train(env_id, agent, steps=steps, seed=r, group=group, eval_every=steps,
+                               eval_episodes=1, progress=False, learning_starts=200, **extra)
             ms[v].append(result.ms_per_step)
             cpu[v].append(result.cpu_ms_per_step)
     return ms, cpu
@@ -67,20 +68,19 @@ def main(argv=None) -> None:
         ap.error(f"--repeats must be >= 1, got {args.repeats}")
     if args.steps < 400:
         ap.error(f"--steps must be >= 400 (updates start at 200), got {args.steps}")
-    print("| env | group | ms/step plain / equivariant / augment | equivariant / plain "
-          "(wall, CPU) | augment / plain (wall, CPU) |")
-    print("|---|---|---|---|---|")
+    others = [v for v in VARIANTS if v != "plain"]
+    print(f"| env | group | ms/step {' / '.join(VARIANTS)} | "
+          + " | ".join(f"{v} / plain (wall, CPU)" for v in others) + " |")
+    print("|---|---|---|" + "---|" * len(others))
     for env_id in args.envs:
         ms, cpu = measure(env_id, args.repeats, args.steps)
-        med = {v: float(np.median(t)) for v, t in ms.items()}
 
         def ratio(d, v):
             return float(np.median(np.array(d[v]) / np.array(d["plain"])))
 
-        print(f"| {env_id} | {benchmark_group(env_id).name} | {med['plain']:.2f} / "
-              f"{med['equivariant']:.2f} / {med['augment']:.2f} | "
-              f"{ratio(ms, 'equivariant'):.2f}x, {ratio(cpu, 'equivariant'):.2f}x | "
-              f"{ratio(ms, 'augment'):.2f}x, {ratio(cpu, 'augment'):.2f}x |", flush=True)
+        per_step = " / ".join(f"{float(np.median(ms[v])):.2f}" for v in VARIANTS)
+        ratios = " | ".join(f"{ratio(ms, v):.2f}x, {ratio(cpu, v):.2f}x" for v in others)
+        print(f"| {env_id} | {benchmark_group(env_id).name} | {per_step} | {ratios} |", flush=True)
 
 
 if __name__ == "__main__":

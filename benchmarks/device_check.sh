@@ -17,4 +17,8 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv 2>&1 | tee 
 python3 -c "import torch; print('torch', torch.__version__, 'cuda', torch.cuda.is_available())" | tee -a "$OUT/gpu.txt"
 python3 -m pytest -q -p no:cacheprovider tests/test_device.py tests/test_nn_layers.py -k cuda -rs 2>&1 \
     | tee "$OUT/cuda_tests.txt"
+tests=$?
 timeout 360 python3 benchmarks/discovery_speed.py --quick --device cuda 2>&1 | tee "$OUT/discovery_speed_cuda.txt"
+speed=$?
+echo "exit: tests $tests, discovery_speed $speed" | tee "$OUT/exit.txt"
+exit $(( tests != 0 ? tests : speed ))

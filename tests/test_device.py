@@ -21,3 +21,11 @@ def test_cuda_matches_cpu(method, name):
     gpu = torchsym.discover(pts.cuda(), method=method, seed=2)
     assert gpu.params["device"].startswith("cuda")
     assert gpu.group.name == cpu.group.name
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device on this machine")
+def test_cuda_block_split_matches_cpu():
+    pts = demo_points("box", 1500, seed=3)
+    cpu = torchsym.discover(pts, seed=3, split="blocks")
+    gpu = torchsym.discover(pts.cuda(), seed=3, split="blocks")
+    assert gpu.params["split"] == "blocks" and gpu.group.name == cpu.group.name

@@ -136,7 +136,8 @@ def test_block_split_keeps_whole_blocks_together():
     from torchsym.discovery.calibration import BLOCKS, _halves
 
     pts = torch.arange(1000, dtype=torch.float64)[:, None].repeat(1, 2)  # row i holds i
-    halves = _halves(pts, "blocks", torch.Generator().manual_seed(0))
+    halves, used = _halves(pts, "blocks", torch.Generator().manual_seed(0))
+    assert used == "blocks"
     rows = [h[:, 0].long() for h in halves]
     assert sorted(torch.cat(rows).tolist()) == list(range(1000))
     block = torch.arange(1000) * BLOCKS // 1000
@@ -145,7 +146,7 @@ def test_block_split_keeps_whole_blocks_together():
     for b in range(BLOCKS):  # every block lies wholly in one half, and each half has half the blocks
         assert owner[block == b].unique().numel() == 1
     assert int(owner[torch.searchsorted(block, torch.arange(BLOCKS))].sum()) == BLOCKS // 2
-    again = _halves(pts, "blocks", torch.Generator().manual_seed(0))
+    again, _ = _halves(pts, "blocks", torch.Generator().manual_seed(0))
     assert all(torch.equal(a, b) for a, b in zip(halves, again))
 
 
@@ -167,6 +168,23 @@ def test_block_split_changes_nothing_on_independent_points():
     assert 0.75 < blocks.params["median_radius"] / rand.params["median_radius"] < 1.33
 
 
+def test_block_split_tests_every_point_once_when_asked_for_all():
+    pts = _walks(100, 10, 0.01, seed=1)  # 1000 rows: block halves of unequal size
+    report = torchsym.discover(pts, seed=1, split="blocks", num_tests=1000)
+    assert report.params["num_tests"] == 1000
+
+
+def test_a_small_buffer_is_split_at_random_and_says_so():
+    report = torchsym.discover(demo_points("square", 100), split="blocks")
+    assert report.params["split"] == "random"
+
+
 def test_split_is_validated():
+    from torchsym.discovery.calibration import calibrate
+
     with pytest.raises(ValueError, match="split"):
         torchsym.discover(demo_points("square", 500), split="halves")
+    with pytest.raises(ValueError, match="split applies to method='calibrated'"):
+        torchsym.discover(demo_points("square", 500), method="paper", split="blocks")
+    with pytest.raises(ValueError, match="split"):
+        calibrate(demo_points("square", 500), num_tests=None, generator=torch.Generator(), split="bogus")

@@ -68,7 +68,8 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
             rows, half of them to each side: for a buffer in trajectory order, whose
             neighbouring rows are correlated). Default: ``"blocks"`` for an env id with
             ``source="explore"`` (the buffer keeps the exploration's stream order), else
-            ``"random"``. Buffers of fewer than 128 rows are always split at random.
+            ``"random"``. Buffers of fewer than 128 rows are always split at random (the report's
+            ``params["split"]`` says which was used). Not for ``method="paper"``.
 
     Returns:
         A :class:`SymmetryReport`; ``report.group`` is the exact group found.
@@ -76,6 +77,8 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
     epsilon, threshold, num_tests, inc = _validate(method, epsilon, threshold, num_tests, angle_increment, seed)
     if split is not None and split not in SPLITS:
         raise ValueError(f"split must be one of {SPLITS} or None, got {split!r}")
+    if split is not None and method == "paper":
+        raise ValueError("split applies to method='calibrated' (the paper's test has no held-out half)")
     if split is None:
         split = "blocks" if isinstance(points, str) and source == "explore" else "random"
     if isinstance(points, str):

@@ -101,7 +101,7 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, spli
     params = {"method": "calibrated", "scale": cal.scale, "knn": KNN, "median_radius": cal.median_radius,
               "baseline": cal.baseline, "threshold": cal.threshold, "num_tests": cal.num_tests,
               "reference_points": int(cal.folds[0].reference.shape[0]), "angle_increment": step, "snap_atol": atol,
-              "seed": seed, "device": str(pts.device), "epsilon": epsilon, "split": split}
+              "seed": seed, "device": str(pts.device), "epsilon": epsilon, "split": cal.split}
     return SymmetryReport("calibrated", d, n, params, [r for _, r in results],
                           describe_elements(group, test), group, timings, point_sample(pts, gen))
 

@@ -62,6 +62,7 @@ class Calibration:
     scale: float  # s: radius = s * knn distance
     baseline: float  # the identity's confidence on the held-out tests
     threshold: float  # accept iff confidence >= threshold
+    split: str = "random"  # how the halves were drawn (a small buffer is always split at random)
 
     @property
     def num_tests(self) -> int:
@@ -83,7 +84,7 @@ class Calibration:
         folds = [Fold(f.reference, f.tests, torch.full_like(f.radius, epsilon)) for f in self.folds]
         q = torch.cat([scaled_nn_distance(f.tests, f.reference, epsilon) for f in folds])
         base = float((q <= 1).float().mean())
-        return Calibration(folds, 1.0, base, decision_threshold(base, q.numel()))
+        return Calibration(folds, 1.0, base, decision_threshold(base, q.numel()), self.split)
 
 
 def decision_threshold(baseline: float, num_tests: int, z: float = Z) -> float:
@@ -97,26 +98,33 @@ def decision_threshold(baseline: float, num_tests: int, z: float = Z) -> float:
     return 1.0 - (m0 + max(0.5 * m0, z * sigma))
 
 
-def _halves(points: torch.Tensor, split: str, generator: torch.Generator) -> list[torch.Tensor]:
+def _halves(points: torch.Tensor, split: str, generator: torch.Generator) -> tuple[list[torch.Tensor], str]:
+    """The two halves, each in random row order, and the split used (``"random"`` under 128 rows)."""
     n = points.shape[0]
     if split == "random" or n < 2 * BLOCKS:
         perm = torch.randperm(n, generator=generator).to(points.device)
-        return [points[perm[: n // 2]], points[perm[n // 2 :]]]
+        return [points[perm[: n // 2]], points[perm[n // 2 :]]], "random"
     block = torch.arange(n) * BLOCKS // n  # (n,) block of each row, in row order
     first = torch.zeros(BLOCKS, dtype=torch.bool)
     first[torch.randperm(BLOCKS, generator=generator)[: BLOCKS // 2]] = True
     side = first[block].to(points.device)
     # each half in random row order, so that taking its first rows as tests is a random draw
     return [h[torch.randperm(h.shape[0], generator=generator).to(points.device)]
-            for h in (points[side], points[~side])]
+            for h in (points[side], points[~side])], "blocks"
 
 
 def calibrate(points: torch.Tensor, *, num_tests: int | None, generator: torch.Generator,
               split: str = "random", max_reference: int = 8192, max_tests: int = 2048) -> Calibration:
+    if split not in SPLITS:
+        raise ValueError(f"split must be one of {SPLITS}, got {split!r}")
     n = points.shape[0]
-    halves = _halves(points, split, generator)
+    halves, split = _halves(points, split, generator)
     total = min(n, num_tests if num_tests is not None else max_tests)
-    per_fold = [total // 2 + (total % 2), total // 2]
+    if split == "random":
+        per_fold = [total // 2 + (total % 2), total // 2]
+    else:  # fold 0 draws its tests from halves[1]: in proportion, as the block halves differ a little
+        first = min(halves[1].shape[0], max(total - halves[0].shape[0], round(total * halves[1].shape[0] / n)))
+        per_fold = [first, total - first]
     raw = []
     for i, (ref, pool) in enumerate([(halves[0], halves[1]), (halves[1], halves[0])]):
         ref = ref[:max_reference]
@@ -142,4 +150,4 @@ def calibrate(points: torch.Tensor, *, num_tests: int | None, generator: torch.G
     scale = max(0.5 * (s_even + s_odd), 1e-9)
     baseline = 0.5 * (float((odd <= s_even).double().mean()) + float((even <= s_odd).double().mean()))
     folds = [Fold(ref, tests, rho * scale) for ref, tests, rho, _ in raw]
-    return Calibration(folds, scale, baseline, decision_threshold(baseline, q.numel()))
+    return Calibration(folds, scale, baseline, decision_threshold(baseline, q.numel()), split)

@@ -7,13 +7,14 @@ They take the same arguments and return the same shapes as the equivariant netwo
 * :class:`PlainCritic`: ``obs (..., d_obs), act (..., d_act) -> (..., 1)``;
 * :func:`mlp`: ``nn.Sequential`` of ``nn.Linear`` and ReLU (the plain Q-network).
 
-**Widths.** Every variant uses the same hidden widths, rounded up to a multiple of ``|G|``
-(:func:`hidden_widths`) so that an equivariant layer's regular channels fill them exactly.
-Equal widths give equal activations and equal forward cost once the weights are expanded; an
-equivariant layer has about ``1/|G|`` of the free parameters of a plain one of the same width
-(regular to regular), which is the point of weight sharing. Matching the parameter count instead
-would need ``sqrt(|G|)`` times wider equivariant layers (4x for D8), at that much more compute per
-step; the benchmark reports both counts.
+**Widths.** Every variant's hidden widths are rounded up to a multiple of ``|G|``
+(:func:`hidden_widths`) so that an equivariant layer's regular channels fill them exactly. By
+default (``equivariant_width="same"``) the equivariant networks get plain's widths: equal
+activations and equal forward cost once the weights are expanded, and about ``1/|G|`` of the
+free parameters of a plain layer (regular to regular), which is the point of weight sharing.
+``equivariant_width="matched"`` (:func:`variant_widths`) widens the equivariant layers by
+``sqrt(|G|)`` (4x for D8) to about plain's parameter count, at about ``|G|`` times the arithmetic
+of a hidden layer; the benchmark reports both counts.
 """
 
 from __future__ import annotations

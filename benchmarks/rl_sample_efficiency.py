@@ -46,7 +46,6 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-VARIANTS = ("plain", "equivariant", "augment", "equivariant-matched")
 AGENTS = {  # benchmark variant -> (train()'s agent, extra hyper-parameters)
     "plain": ("plain", {}),
     "equivariant": ("equivariant", {}),
@@ -54,6 +53,7 @@ AGENTS = {  # benchmark variant -> (train()'s agent, extra hyper-parameters)
     # the equivariant networks at sqrt(|G|) x the widths: about plain's parameter count
     "equivariant-matched": ("equivariant", {"equivariant_width": "matched"}),
 }
+VARIANTS = tuple(AGENTS)
 RESULTS = ROOT / "benchmarks" / "results" / "rl_sample_efficiency"
 
 

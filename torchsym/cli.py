@@ -163,6 +163,7 @@ def _train(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from .datasets import DEMOS
+    from .discovery.calibration import SPLITS
 
     ap = argparse.ArgumentParser(prog="torchsym", description="Discover symmetries; build equivariant networks.")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -184,7 +185,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--threshold", type=float, default=None, help="acceptance threshold Delta (paper default 0.5)")
     d.add_argument("--num-tests", type=int, default=None, help="test points per candidate")
     d.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    d.add_argument("--split", choices=("random", "blocks"), default=None,
+    d.add_argument("--split", choices=SPLITS, default=None,
                    help="calibrated mode: split the buffer into held-out halves at random (independent "
                         "points) or in blocks of consecutive rows (points along trajectories); default: "
                         "blocks for an explored env, random otherwise")

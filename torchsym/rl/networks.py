@@ -25,7 +25,8 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-__all__ = ["VARIANTS", "WIDTHS", "PlainActor", "PlainCritic", "hidden_widths", "mlp", "variant_widths"]
+__all__ = ["VARIANTS", "WIDTHS", "PlainActor", "PlainCritic", "check_width_rule", "hidden_widths", "mlp",
+           "variant_widths"]
 
 VARIANTS = ("plain", "equivariant", "augment")
 """The agent variants: plain networks, equivariant networks, plain networks + augmentation."""
@@ -35,6 +36,12 @@ WIDTHS = ("same", "matched")
 """Width rules of the equivariant networks (``equivariant_width`` of the agent configs)."""
 
 
+def check_width_rule(rule) -> None:
+    """``ValueError`` unless ``rule`` is one of :data:`WIDTHS` (the ``equivariant_width`` setting)."""
+    if rule not in WIDTHS:
+        raise ValueError(f"equivariant_width must be one of {WIDTHS}, got {rule!r}")
+
+
 def hidden_widths(hidden: Sequence[int], order: int, rule: str = "same") -> tuple[int, ...]:
     """Each width rounded up to a multiple of the group order ``order``.
 
@@ -42,16 +49,14 @@ def hidden_widths(hidden: Sequence[int], order: int, rule: str = "same") -> tupl
     channels holds ``w**2 / |G|`` coefficients, so ``w * sqrt(|G|)`` neurons give about the
     parameter count of a plain ``w``-wide layer (and about ``|G|`` times its arithmetic).
     """
-    if rule not in WIDTHS:
-        raise ValueError(f"equivariant_width must be one of {WIDTHS}, got {rule!r}")
+    check_width_rule(rule)
     scale = math.sqrt(order) if rule == "matched" else 1.0
     return tuple(int(math.ceil(w * scale / order - 1e-9) * order) for w in hidden)
 
 
 def variant_widths(hidden: Sequence[int], order: int, variant: str, rule: str) -> tuple[int, ...]:
     """The hidden widths of an agent variant: ``rule`` applies to the equivariant networks only."""
-    if rule not in WIDTHS:
-        raise ValueError(f"equivariant_width must be one of {WIDTHS}, got {rule!r}")
+    check_width_rule(rule)
     return hidden_widths(hidden, order, rule if variant == "equivariant" else "same")
 
 

@@ -30,7 +30,7 @@ import torch
 from torchsym.groups.group import Group
 from torchsym.rl.dqn import DQN, DQNConfig
 from torchsym.rl.log import CsvLog, area_under_curve, steps_to_threshold
-from torchsym.rl.networks import VARIANTS, WIDTHS
+from torchsym.rl.networks import VARIANTS, check_width_rule
 from torchsym.rl.replay import ReplayBuffer
 from torchsym.rl.rollout import EnvLoop, evaluate
 from torchsym.rl.sac import SAC, SACConfig
@@ -135,8 +135,7 @@ def _config(discrete: bool, env_id: str, hparams: Mapping):
     if not isinstance(cfg.hidden, (tuple, list)) or not cfg.hidden:
         raise ValueError(f"hidden must be a non-empty tuple of widths, got {cfg.hidden!r}")
     cfg.hidden = tuple(_int(w, "hidden width", 1) for w in cfg.hidden)
-    if cfg.equivariant_width not in WIDTHS:
-        raise ValueError(f"equivariant_width must be one of {WIDTHS}, got {cfg.equivariant_width!r}")
+    check_width_rule(cfg.equivariant_width)  # before any output is written
     return cfg
 
 

@@ -9,9 +9,12 @@ on the CPU. Measured: forward in train mode, forward in eval mode (under torch.n
 training step (forward, MSE loss, backward, Adam step), parameter counts, and the construction
 time of an EquivariantLinear with 32 regular channels of Oh in and out (basis cache cleared).
 Then the hidden block alone (32 regular channels in and out, Linear -> ReLU -> Linear) for
-torchsym, escnn (``nn.Linear`` on ``gspaces.no_base_space``, the group from ``Group.to_escnn``,
-inputs wrapped as a GeometricTensor each call, as a user would) and plain torch.
-Each figure is the median of several runs; ratios are against plain torch in this process.
+torchsym (``algorithm="auto"``, and ``"dense"`` forced), escnn (``nn.Linear`` on
+``gspaces.no_base_space``, the group from ``Group.to_escnn``, inputs wrapped as a GeometricTensor
+each call, as a user would) and plain torch.
+The models of one comparison are timed in turn within each run; a time is the median over runs
+and a ratio the median of the per-run ratios to plain torch, so a burst of load on the shared
+machine moves numerator and denominator together.
 """
 
 from __future__ import annotations
@@ -35,33 +38,55 @@ def plain_like(mlp: EquivariantMLP) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
-def median_time(fn, iters: int, runs: int) -> float:
-    fn()
-    times = []
+def paired_times(fns: dict, iters: int, runs: int) -> dict[str, list[float]]:
+    """Seconds per call of each function, ``runs`` times, the functions interleaved in each run
+    (so a burst of load on the shared machine hits all of them, not one)."""
+    for fn in fns.values():
+        fn()
+    times: dict[str, list[float]] = {name: [] for name in fns}
     for _ in range(runs):
-        t0 = time.perf_counter()
-        for _ in range(iters):
-            fn()
-        times.append((time.perf_counter() - t0) / iters)
-    return statistics.median(times)
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            for _ in range(iters):
+                fn()
+            times[name].append((time.perf_counter() - t0) / iters)
+    return times
 
 
-def bench(model: nn.Module, x, y, iters: int, runs: int) -> dict:
-    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
+def compare(models: dict[str, nn.Module], x, y, iters: int, runs: int) -> dict:
+    """``{metric: {name: (median seconds, median per-run ratio to models["plain"])}}`` and
+    ``{"params": {name: count}}``; metrics: train_step (forward, MSE, backward, Adam step),
+    forward_train and forward_eval (both under ``no_grad``)."""
+    opts = {name: torch.optim.Adam(m.parameters(), lr=1e-3) for name, m in models.items()}
 
-    def step():
-        opt.zero_grad(set_to_none=True)
-        nn.functional.mse_loss(model(x), y).backward()
-        opt.step()
+    def stepper(name):
+        model, opt = models[name], opts[name]
 
-    model.train()
-    out = {"train_step": median_time(step, iters, runs)}
+        def step():
+            opt.zero_grad(set_to_none=True)
+            nn.functional.mse_loss(model(x), y).backward()
+            opt.step()
+
+        return step
+
+    def summarise(times):
+        base = times["plain"]
+        return {name: (statistics.median(t), statistics.median(a / b for a, b in zip(t, base)))
+                for name, t in times.items()}
+
+    out = {}
+    for m in models.values():
+        m.train()
+    out["train_step"] = summarise(paired_times({n: stepper(n) for n in models}, iters, runs))
     with torch.no_grad():
-        out["forward_train"] = median_time(lambda: model(x), iters, runs)
-        model.eval()
-        out["forward_eval"] = median_time(lambda: model(x), iters, runs)
-    model.train()
-    out["params"] = sum(p.numel() for p in model.parameters())
+        forward = {n: (lambda m=m: m(x)) for n, m in models.items()}
+        out["forward_train"] = summarise(paired_times(forward, iters, runs))
+        for m in models.values():
+            m.eval()
+        out["forward_eval"] = summarise(paired_times(forward, iters, runs))
+    for m in models.values():
+        m.train()
+    out["params"] = {n: sum(p.numel() for p in m.parameters()) for n, m in models.items()}
     return out
 
 
@@ -86,13 +111,13 @@ def main() -> None:
         widths = [m.out_features for m in mlp.net if hasattr(m, "export")][:-1]
         x = torch.randn(256, group.dim)
         y = torch.randn(256, 1)
-        e, p = bench(mlp, x, y, iters, runs), bench(plain, x, y, iters, runs)
+        res = compare({"equivariant": mlp, "plain": plain}, x, y, iters, runs)
         case = f"{gname} hidden {widths}"
         for key in ("forward_train", "forward_eval", "train_step"):
-            print(f"{case:<26}{key:>14}{e[key] * 1e3:>10.3f} ms{p[key] * 1e3:>9.3f} ms"
-                  f"{e[key] / p[key]:>7.2f}x")
-        print(f"{case:<26}{'params':>14}{e['params']:>13d}{p['params']:>12d}"
-              f"{e['params'] / p['params']:>7.3f}x")
+            (te, ratio), (tp, _) = res[key]["equivariant"], res[key]["plain"]
+            print(f"{case:<26}{key:>14}{te * 1e3:>10.3f} ms{tp * 1e3:>9.3f} ms{ratio:>7.2f}x")
+        e, p = res["params"]["equivariant"], res["params"]["plain"]
+        print(f"{case:<26}{'params':>14}{e:>13d}{p:>12d}{e / p:>7.3f}x")
     group = Group.octahedral()
     reg = reps.regular(group)
     times = []
@@ -132,27 +157,37 @@ class _EscnnBlock(nn.Module):
 
 
 def hidden_blocks(iters: int, runs: int) -> None:
-    print("\nhidden block, 32 regular channels in and out (Linear -> ReLU -> Linear), batch 256")
-    header = f"{'group':<6}{'':>14}{'torchsym':>12}{'escnn':>12}{'plain':>12}{'ts/plain':>10}{'escnn/plain':>13}"
+    print("\nhidden block, 32 regular channels in and out (Linear -> ReLU -> Linear), batch 256;"
+          "\nratios are medians of per-run ratios to plain; 'dense' forces algorithm='dense'")
+    names = ("torchsym", "dense", "escnn", "plain")
+    header = f"{'group':<6}{'':>14}" + "".join(f"{n:>11}" for n in names) + "".join(
+        f"{n + '/plain':>15}" for n in names[:-1])
     print(header)
     print("-" * len(header))
     for gname, group in (("D4", Group.dihedral(4)), ("Oh", Group.octahedral())):
         reg = reps.regular(group)
         width = 32 * group.order
-        ours = nn.Sequential(EquivariantLinear(group, (reg, 32), (reg, 32)), nn.ReLU(),
-                             EquivariantLinear(group, (reg, 32), (reg, 32)))
-        plain = nn.Sequential(nn.Linear(width, width), nn.ReLU(), nn.Linear(width, width))
+
+        def block(algorithm):
+            return nn.Sequential(
+                EquivariantLinear(group, (reg, 32), (reg, 32), algorithm=algorithm), nn.ReLU(),
+                EquivariantLinear(group, (reg, 32), (reg, 32), algorithm=algorithm))
+
+        models = {"torchsym": block("auto"), "dense": block("dense")}
         try:
-            theirs = _EscnnBlock(group, 32)
+            models["escnn"] = _EscnnBlock(group, 32)
         except ImportError as exc:
             print(f"escnn unavailable: {exc}")
             return
+        models["plain"] = nn.Sequential(nn.Linear(width, width), nn.ReLU(), nn.Linear(width, width))
+        algo = models["torchsym"][0].algorithm
         x, y = torch.randn(256, width), torch.randn(256, width)
-        res = [bench(m, x, y, iters, runs) for m in (ours, theirs, plain)]
+        res = compare(models, x, y, iters, runs)
         for key in ("forward_train", "forward_eval", "train_step"):
-            t, e, p = (r[key] for r in res)
-            print(f"{gname:<6}{key:>14}{t * 1e3:>9.3f} ms{e * 1e3:>9.3f} ms{p * 1e3:>9.3f} ms"
-                  f"{t / p:>9.2f}x{e / p:>12.2f}x")
+            row = res[key]
+            print(f"{gname:<6}{key:>14}" + "".join(f"{row[n][0] * 1e3:>8.3f} ms" for n in names)
+                  + "".join(f"{row[n][1]:>14.2f}x" for n in names[:-1]))
+        print(f"{gname:<6}{'':>14}torchsym 'auto' chose algorithm={algo!r}")
 
 
 if __name__ == "__main__":

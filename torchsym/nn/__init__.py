@@ -3,6 +3,8 @@
 * ``basis.py``: :func:`equivariant_basis` (orthonormal basis of the maps commuting with the
   group), :func:`invariant_basis`, :func:`equivariant_basis_blocks` (copies of one block), an
   in-memory cache (:func:`clear_basis_cache`).
+* ``spectral.py``: the isotypic basis of an orthogonal representation and the per-component
+  form of a layer between copies of it (what ``algorithm="spectral"`` computes).
 * ``linear.py``: :class:`EquivariantLinear`, exportable to ``nn.Linear``.
 * ``mlp.py``: :class:`EquivariantMLP`, regular-representation hidden channels.
 * ``checks.py``: :func:`check_equivariance`, the public test helper.

@@ -31,14 +31,34 @@ from torchsym.nn.basis import (
     rep_key,
     same_group,
 )
+from torchsym.nn.spectral import (
+    isotypic_basis,
+    spectral_apply,
+    spectral_plan,
+    spectral_weights,
+)
 
-__all__ = ["TORCH_INIT_GAIN", "EquivariantLinear", "RepSpec", "check_init_gain"]
+__all__ = ["ALGORITHMS", "TORCH_INIT_GAIN", "EquivariantLinear", "RepSpec", "check_init_gain"]
 
 RepSpec = Representation | tuple | list
 """A representation, ``(block, multiplicity)``, or a list of those (a direct sum in order)."""
 
 TORCH_INIT_GAIN = 3 ** -0.5
 """``init_gain`` that gives each weight entry ``nn.Linear``'s default variance ``1 / (3 fan_in)``."""
+
+
+ALGORITHMS = ("auto", "dense", "spectral")
+"""How the forward applies the weight: ``"dense"`` expands it (cached in eval mode) and calls
+``F.linear``; ``"spectral"`` multiplies per isotypic component (:mod:`torchsym.nn.spectral`; its
+per-component weights cached in eval mode; only between copies of one orthogonal
+representation);
+``"auto"`` takes the spectral form where it saves at least half the multiply-adds on a layer of
+at least :data:`SPECTRAL_MIN_MACS` (below that its extra small kernels cost more than they save:
+measured in ``benchmarks/layers_speed.py``)."""
+
+SPECTRAL_MIN_MACS = 2 ** 19
+"""Dense multiply-adds per sample (``out_features * in_features``) from which ``"auto"`` considers
+the spectral form: about 724 x 724 features (15 regular channels of a 48-element group)."""
 
 
 class Field(NamedTuple):
@@ -198,6 +218,9 @@ class EquivariantLinear(nn.Module):
             weight-entry variance of ``1 / fan_in``); :data:`TORCH_INIT_GAIN` gives
             ``nn.Linear``'s default ``1 / (3 fan_in)``, for a network that replaces a plain one
             and should start at its scales (the reference RL networks of :mod:`torchsym.models`).
+        algorithm: one of :data:`ALGORITHMS` (default ``"auto"``): how the forward computes
+            ``W x``. Every choice gives the same outputs, parameters and state_dict;
+            ``"spectral"`` raises ``ValueError`` where it does not apply.
 
     Shapes: ``(..., in_rep.size) -> (..., out_rep.size)``.
 
@@ -219,9 +242,12 @@ class EquivariantLinear(nn.Module):
         out_rep: RepSpec,
         bias: bool = True,
         init_gain: float = 1.0,
+        algorithm: str = "auto",
     ):
         super().__init__()
         self.group = check_group(group)
+        if algorithm not in ALGORITHMS:
+            raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {algorithm!r}")
         if not isinstance(bias, bool):
             raise TypeError(f"bias must be a bool, got {type(bias).__name__}")
         self.init_gain = check_init_gain(init_gain)
@@ -259,7 +285,50 @@ class EquivariantLinear(nn.Module):
         self.register_buffer("_weight_cache", None, persistent=False)
         self.register_buffer("_bias_cache", None, persistent=False)
         self._cache_version: tuple | None = None
+        self._spectral = self._plan_spectral(algorithm)
+        self._spectral_cache: tuple | None = None  # (version, weights, bias) in eval mode
+        self.algorithm = "spectral" if self._spectral else "dense"
         self.reset_parameters()
+
+    def _plan_spectral(self, algorithm: str) -> tuple | None:
+        """``(runs, block buffer names)`` of the spectral form, or ``None`` for the dense one."""
+        if algorithm == "dense":
+            return None
+        why = None
+        if len(self.in_fields) != 1 or len(self.out_fields) != 1:
+            why = "in_rep and out_rep must each be copies of a single representation"
+        elif self.in_fields[0].key != self.out_fields[0].key:
+            why = "in_rep and out_rep must be copies of the same representation"
+        elif self._plan[0][0] is None:
+            why = "the layer has no equivariant weight"
+        plan = None
+        if why is None:
+            rep = self.in_fields[0].rep
+            found = isotypic_basis(rep)
+            if found is None:
+                why = f"{rep.name} is not orthogonal"
+            elif len(found[1]) < 2:
+                why = f"{rep.name} has a single isotypic component (nothing to split)"
+            else:
+                plan = spectral_plan(rep, self._buffers[self._plan[0][0][2]])
+                if plan is None:
+                    why = f"the basis is not block diagonal in the isotypic basis of {rep.name}"
+        if why is not None:
+            if algorithm == "spectral":
+                raise ValueError(f"algorithm='spectral' does not apply: {why}")
+            return None
+        dense = self.out_features * self.in_features
+        mo, mi = self.out_fields[0].mult, self.in_fields[0].mult
+        if algorithm == "auto" and (
+            dense < SPECTRAL_MIN_MACS or 2 * plan.macs_per_sample(mo, mi) > dense
+        ):
+            return None
+        self.register_buffer("spectral_q", plan.q.float(), persistent=False)
+        names = []
+        for j, block in enumerate(plan.blocks):
+            names.append(f"spectral_block{j}")
+            self.register_buffer(names[-1], block.float(), persistent=False)
+        return plan.runs, tuple(names)
 
     def _basis_buffers(self, names: dict, key: tuple, basis: torch.Tensor) -> tuple[str, str]:
         """Register the ``(k, b_out, b_in)`` block basis once per block pair.
@@ -324,15 +393,19 @@ class EquivariantLinear(nn.Module):
             ]
             rows.append(blocks[0] if len(blocks) == 1 else torch.cat(blocks, 1))
         weight = rows[0] if len(rows) == 1 else torch.cat(rows, 0)
+        return weight, self._bias_vector(bias_coeffs, like)
+
+    def _bias_vector(self, bias_coeffs: list[torch.Tensor], like: torch.Tensor) -> torch.Tensor:
+        """``(out_features,)`` bias, or an empty tensor with ``bias=False``."""
         if not self.use_bias:
-            return weight, like.new_zeros(0)
+            return like.new_zeros(0)
         parts = []
         for fo, e in zip(self.out_fields, self._bias_plan):
             if e is None:
                 parts.append(like.new_zeros(fo.size))
             else:
-                parts.append((bias_coeffs[e[0]] @ getattr(self, e[1])).reshape(-1))
-        return weight, parts[0] if len(parts) == 1 else torch.cat(parts)
+                parts.append((bias_coeffs[e[0]] @ self._buffers[e[1]]).reshape(-1))
+        return parts[0] if len(parts) == 1 else torch.cat(parts)
 
     def _weights(self) -> tuple[torch.Tensor, torch.Tensor | None]:
         params = self._params()
@@ -364,6 +437,7 @@ class EquivariantLinear(nn.Module):
 
     def train(self, mode: bool = True) -> EquivariantLinear:
         self._weight_cache, self._bias_cache, self._cache_version = None, None, None
+        self._spectral_cache = None
         return super().train(mode)
 
     # --------------------------------------------------------------- forward, export
@@ -374,8 +448,34 @@ class EquivariantLinear(nn.Module):
                 f"x must have last dimension in_rep.size={self.in_features}, "
                 f"got shape {tuple(x.shape)}"
             )
+        if self._spectral is not None:
+            return self._forward_spectral(x)
         w, b = self._weights()
         return F.linear(x, w, b)
+
+    def _forward_spectral(self, x: torch.Tensor) -> torch.Tensor:
+        """The spectral form; in eval mode its per-component weights are cached like the dense
+        weight (rebuilt when a coefficient changes), unless gradients are wanted."""
+        runs, names = self._spectral
+        buffers = self._buffers
+        params = self._params()
+        coeff = params[0]
+        if self.training or (torch.is_grad_enabled() and any(p.requires_grad for p in params)):
+            weights = spectral_weights(coeff, [buffers[n] for n in names])
+            bias = self._bias_vector(params[1:], coeff)
+        else:
+            version = tuple((p._version, p.data_ptr()) for p in params)
+            hit = self._spectral_cache
+            if hit is None or hit[0] != version:
+                with torch.no_grad():
+                    hit = (version, spectral_weights(coeff, [buffers[n] for n in names]),
+                           self._bias_vector(params[1:], coeff))
+                self._spectral_cache = hit
+            weights, bias = hit[1], hit[2]
+        y = spectral_apply(x.reshape(-1, self.in_features), weights, buffers["spectral_q"], runs)
+        if self.use_bias:
+            y = y + bias
+        return y.reshape(*x.shape[:-1], self.out_features)
 
     def export(self) -> nn.Linear:
         """A plain ``nn.Linear`` with the same outputs (same device and dtype)."""
@@ -394,5 +494,5 @@ class EquivariantLinear(nn.Module):
         return (
             f"group={self.group.name}, in_rep={describe_fields(self.in_fields)} "
             f"({self.in_features}), out_rep={describe_fields(self.out_fields)} "
-            f"({self.out_features}), bias={self.use_bias}"
+            f"({self.out_features}), bias={self.use_bias}, algorithm={self.algorithm}"
         )

@@ -20,6 +20,7 @@ machine moves numerator and denominator together.
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import time
 
@@ -38,11 +39,20 @@ def plain_like(mlp: EquivariantMLP) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
+MIN_RUN_S = 0.05
+
+
 def paired_times(fns: dict, iters: int, runs: int) -> dict[str, list[float]]:
     """Seconds per call of each function, ``runs`` times, the functions interleaved in each run
-    (so a burst of load on the shared machine hits all of them, not one)."""
+    (so a burst of load on the shared machine hits all of them, not one); at least ``iters``
+    calls a run, more where needed for a run of :data:`MIN_RUN_S`."""
     for fn in fns.values():
         fn()
+    t0 = time.perf_counter()
+    for fn in fns.values():
+        fn()
+    per_round = (time.perf_counter() - t0) / len(fns)
+    iters = max(iters, math.ceil(MIN_RUN_S / max(per_round, 1e-9)))  # no run shorter than 50 ms
     times: dict[str, list[float]] = {name: [] for name in fns}
     for _ in range(runs):
         for name, fn in fns.items():
@@ -94,11 +104,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats")
     args = parser.parse_args()
-    iters, runs = (10, 3) if args.quick else (30, 7)
+    iters, runs = (10, 3) if args.quick else (30, 11)
     torch.manual_seed(0)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, batch 256, float32, CPU")
-    print(f"medians of {runs} runs of {iters} calls\n")
-    header = f"{'case':<26}{'':>10}{'equivariant':>14}{'plain':>12}{'ratio':>8}"
+    print(f"medians of {runs} runs of >= {iters} calls (>= {MIN_RUN_S * 1e3:.0f} ms a run); "
+          f"'control' is a second plain MLP against the first (the noise floor)\n")
+    header = (f"{'case':<26}{'':>10}{'equivariant':>14}{'plain':>12}{'ratio':>8}"
+              f"{'control':>10}")
     print(header)
     print("-" * len(header))
     for gname, group, hidden in (
@@ -111,11 +123,14 @@ def main() -> None:
         widths = [m.out_features for m in mlp.net if hasattr(m, "export")][:-1]
         x = torch.randn(256, group.dim)
         y = torch.randn(256, 1)
-        res = compare({"equivariant": mlp, "plain": plain}, x, y, iters, runs)
+        control = plain_like(mlp)  # a second plain MLP: its ratio shows the noise floor
+        res = compare({"equivariant": mlp, "control": control, "plain": plain}, x, y, iters, runs)
         case = f"{gname} hidden {widths}"
         for key in ("forward_train", "forward_eval", "train_step"):
             (te, ratio), (tp, _) = res[key]["equivariant"], res[key]["plain"]
-            print(f"{case:<26}{key:>14}{te * 1e3:>10.3f} ms{tp * 1e3:>9.3f} ms{ratio:>7.2f}x")
+            noise = res[key]["control"][1]
+            print(f"{case:<26}{key:>14}{te * 1e3:>10.3f} ms{tp * 1e3:>9.3f} ms{ratio:>7.2f}x"
+                  f"{noise:>10.2f}x")
         e, p = res["params"]["equivariant"], res["params"]["plain"]
         print(f"{case:<26}{'params':>14}{e:>13d}{p:>12d}{e / p:>7.3f}x")
     group = Group.octahedral()

@@ -266,3 +266,30 @@ def test_cuda_matches_cpu():
     assert check_equivariance(gpu, g, gpu.in_rep, gpu.out_rep) <= 1e-5
     gpu.eval()
     assert torch.allclose(gpu(x.cuda()).cpu(), cpu, atol=1e-5)
+
+
+def test_mlp_eval_fast_path_follows_parameters_hooks_and_modes():
+    torch.manual_seed(3)
+    g = Group.dihedral(4)
+    mlp = EquivariantMLP(g, hidden=(16, 16))
+    x = torch.randn(6, 2)
+    train_out = mlp(x).detach()
+    mlp.eval()
+    with torch.no_grad():
+        assert torch.allclose(mlp(x), train_out, atol=1e-6)
+    opt = torch.optim.SGD(mlp.parameters(), lr=0.5)
+    mlp(x).sum().backward()  # eval mode with gradients: the ordinary path
+    opt.step()
+    with torch.no_grad():
+        stepped = mlp(x)
+        assert not torch.allclose(stepped, train_out)
+        assert torch.allclose(stepped, mlp.export()(x), atol=1e-6)
+        seen = []
+        handle = mlp.net[2].register_forward_hook(lambda m, i, o: seen.append(o.shape))
+        mlp(x)
+        handle.remove()
+        assert seen == [(6, 16)]
+        mlp.net[2].train()  # a layer back in training mode alone is honoured
+        assert torch.allclose(mlp(x), stepped, atol=1e-6)
+        with pytest.raises(ValueError, match="last dimension"):
+            mlp.eval()(torch.randn(6, 3))

@@ -292,7 +292,8 @@ class EquivariantLinear(nn.Module):
 
     def _plan_spectral(self, algorithm: str) -> tuple | None:
         """``(runs, block buffer names)`` of the spectral form, or ``None`` for the dense one."""
-        if algorithm == "dense":
+        dense = self.out_features * self.in_features
+        if algorithm == "dense" or (algorithm == "auto" and dense < SPECTRAL_MIN_MACS):
             return None
         why = None
         if len(self.in_fields) != 1 or len(self.out_fields) != 1:
@@ -317,11 +318,8 @@ class EquivariantLinear(nn.Module):
             if algorithm == "spectral":
                 raise ValueError(f"algorithm='spectral' does not apply: {why}")
             return None
-        dense = self.out_features * self.in_features
         mo, mi = self.out_fields[0].mult, self.in_fields[0].mult
-        if algorithm == "auto" and (
-            dense < SPECTRAL_MIN_MACS or 2 * plan.macs_per_sample(mo, mi) > dense
-        ):
+        if algorithm == "auto" and 2 * plan.macs_per_sample(mo, mi) > dense:
             return None
         self.register_buffer("spectral_q", plan.q.float(), persistent=False)
         names = []

@@ -30,6 +30,11 @@ class EquivariantMLP(nn.Module):
     C_n, O(2) -> D_n): the network is exactly equivariant to that finite subgroup only.
     :attr:`group` is the group actually used; build ``in_rep`` / ``out_rep`` from it.
 
+    In eval mode under ``torch.no_grad()`` (acting, evaluation) the network checks its
+    parameters' versions once and applies each layer's cached weight with ``F.linear``, so it
+    costs what the exported plain network costs; forward hooks on the layers, a layer put in
+    training mode on its own, or enabled gradients take the ordinary per-layer path.
+
     Args:
         group: a finite or continuous group.
         in_rep: input representation (default: the standard one, ``group.dim`` features).

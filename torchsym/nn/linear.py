@@ -38,7 +38,7 @@ from torchsym.nn.spectral import (
     spectral_weights,
 )
 
-__all__ = ["ALGORITHMS", "TORCH_INIT_GAIN", "EquivariantLinear", "RepSpec", "check_init_gain"]
+__all__ = ["ALGORITHMS", "SPECTRAL_MIN_MACS", "TORCH_INIT_GAIN", "EquivariantLinear", "RepSpec", "check_init_gain"]
 
 RepSpec = Representation | tuple | list
 """A representation, ``(block, multiplicity)``, or a list of those (a direct sum in order)."""
@@ -48,13 +48,12 @@ TORCH_INIT_GAIN = 3 ** -0.5
 
 
 ALGORITHMS = ("auto", "dense", "spectral")
-"""How the forward applies the weight: ``"dense"`` expands it (cached in eval mode) and calls
-``F.linear``; ``"spectral"`` multiplies per isotypic component (:mod:`torchsym.nn.spectral`; its
-per-component weights cached in eval mode; only between copies of one orthogonal
-representation);
-``"auto"`` takes the spectral form where it saves at least half the multiply-adds on a layer of
-at least :data:`SPECTRAL_MIN_MACS` (below that its extra small kernels cost more than they save:
-measured in ``benchmarks/layers_speed.py``)."""
+"""How the forward applies the weight. ``"dense"``: expand it (cached in eval mode) and call
+``F.linear``. ``"spectral"``: multiply per isotypic component (:mod:`torchsym.nn.spectral`; the
+per-component weights cached in eval mode); only between copies of one orthogonal
+representation. ``"auto"``: the spectral form where it saves at least half the multiply-adds on
+a layer of at least :data:`SPECTRAL_MIN_MACS`, else dense (below that size its extra small
+kernels cost more than they save: measured in ``benchmarks/layers_speed.py``)."""
 
 SPECTRAL_MIN_MACS = 2 ** 19
 """Dense multiply-adds per sample (``out_features * in_features``) from which ``"auto"`` considers

@@ -293,3 +293,20 @@ def test_mlp_eval_fast_path_follows_parameters_hooks_and_modes():
         assert torch.allclose(mlp(x), stepped, atol=1e-6)
         with pytest.raises(ValueError, match="last dimension"):
             mlp.eval()(torch.randn(6, 3))
+
+
+@pytest.mark.parametrize("hidden", [(16, 16), (768,)])  # the second has a spectral layer
+def test_weights_cached_in_inference_mode_do_not_break_autograd_later(hidden):
+    g = Group.octahedral() if hidden == (768,) else Group.dihedral(4)
+    mlp = EquivariantMLP(g, hidden=hidden, out_rep=(reps.regular(g), 16)).eval()
+    algorithms = {m.algorithm for m in mlp.net if isinstance(m, EquivariantLinear)}
+    assert ("spectral" in algorithms) == (hidden == (768,))
+    x = torch.randn(3, g.dim)
+    with torch.inference_mode():
+        a = mlp(x)
+    with torch.no_grad():
+        b = mlp(x)
+    c = mlp(x)
+    c.sum().backward()
+    assert torch.allclose(a, b) and torch.allclose(b, c.detach())
+    assert all(p.grad is not None for p in mlp.parameters() if p.requires_grad)

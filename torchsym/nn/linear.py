@@ -412,7 +412,10 @@ class EquivariantLinear(nn.Module):
             version = tuple((p._version, p.data_ptr()) for p in params)
             buffers = self._buffers  # direct dict access: Module.__getattr__ costs ~0.6 us
             w, b = buffers["_weight_cache"], buffers["_bias_cache"]
-            if w is None or version != self._cache_version:
+            # a weight cached under torch.inference_mode() cannot enter autograd later: rebuild
+            if w is None or version != self._cache_version or (
+                w.is_inference() and not torch.is_inference_mode_enabled()
+            ):
                 with torch.no_grad():
                     w, b = self._expand(params)
                 # straight into the dict: Module.__setattr__ on a buffer costs ~20 us
@@ -463,7 +466,9 @@ class EquivariantLinear(nn.Module):
         else:
             version = tuple((p._version, p.data_ptr()) for p in params)
             hit = self._spectral_cache
-            if hit is None or hit[0] != version:
+            if hit is None or hit[0] != version or (
+                hit[1][0].is_inference() and not torch.is_inference_mode_enabled()
+            ):
                 with torch.no_grad():
                     hit = (version, spectral_weights(coeff, [buffers[n] for n in names]),
                            self._bias_vector(params[1:], coeff))

@@ -30,11 +30,12 @@ from typing import NamedTuple
 import torch
 
 from torchsym.groups.representations import Representation
+from torchsym.nn.basis import rep_key
 
 __all__ = ["SpectralPlan", "isotypic_basis", "spectral_apply", "spectral_plan", "spectral_weights"]
 
 _DTYPE = torch.float64
-_CACHE: OrderedDict[bytes, tuple[torch.Tensor, tuple[int, ...]]] = OrderedDict()
+_CACHE: OrderedDict[tuple, tuple[torch.Tensor, tuple[int, ...]] | None] = OrderedDict()
 _CACHE_SIZE = 64
 
 
@@ -42,16 +43,26 @@ def isotypic_basis(rep: Representation) -> tuple[torch.Tensor, tuple[int, ...]] 
     """``(Q, sizes)``: an orthonormal ``(d, d)`` float64 basis whose consecutive column groups of
     ``sizes`` span the isotypic components of ``rep``, smallest first; ``None`` if ``rep`` is
     not orthogonal (the construction needs :math:`\\rho(g)^T = \\rho(g)^{-1}`)."""
-    m = rep.matrices.to(_DTYPE)
-    key = torch.round(m, decimals=9).numpy().tobytes()
-    hit = _CACHE.get(key)
-    if hit is not None:
+    key = rep_key(rep)  # the generators' images: cheap to hash for any group order
+    if key in _CACHE:
         _CACHE.move_to_end(key)
-        return hit
+        return _CACHE[key]
+    m = rep.matrices.to(_DTYPE)
     d = m.shape[-1]
     eye = torch.eye(d, dtype=_DTYPE)
-    if (m @ m.transpose(1, 2) - eye).abs().max() > 1e-9:
-        return None
+    out = None
+    if (m @ m.transpose(1, 2) - eye).abs().max() <= 1e-9:
+        out = _decompose(m)
+    _CACHE[key] = out
+    if len(_CACHE) > _CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return out
+
+
+def _decompose(m: torch.Tensor) -> tuple[torch.Tensor, tuple[int, ...]]:
+    """Eigenvectors of the symmetric part of a seeded random central element, grouped by
+    eigenvalue (the module docstring says why that is the isotypic splitting)."""
+    d = m.shape[-1]
     r = torch.randn(m.shape[0], generator=torch.Generator().manual_seed(0), dtype=_DTYPE)
     a = torch.einsum("g,gab->ab", r, m)
     z = torch.einsum("hab,bc,hdc->ad", m, a, m) / m.shape[0]
@@ -60,16 +71,13 @@ def isotypic_basis(rep: Representation) -> tuple[torch.Tensor, tuple[int, ...]] 
     bounds = [0] + [i for i in range(1, d) if evals[i] - evals[i - 1] > tol] + [d]
     comps = sorted(zip(bounds[:-1], bounds[1:]), key=lambda ab: ab[1] - ab[0])
     q = torch.cat([vecs[:, a:b] for a, b in comps], 1)
-    out = (q, tuple(b - a for a, b in comps))
-    _CACHE[key] = out
-    if len(_CACHE) > _CACHE_SIZE:
-        _CACHE.popitem(last=False)
-    return out
+    return q, tuple(b - a for a, b in comps)
 
 
 class SpectralPlan(NamedTuple):
-    """What :func:`spectral_weights` and :func:`spectral_apply` need: ``q`` ``(d, d)``; per run of equal-size components
-    ``(start column, count S, size n)`` and its stacked blocks ``(S, k, n, n)``."""
+    """What :func:`spectral_weights` and :func:`spectral_apply` need: ``q`` ``(d, d)``; per run
+    of equal-size components ``(start column, count S, size n)`` and its stacked blocks
+    ``(S, k, n, n)``."""
 
     q: torch.Tensor
     runs: tuple[tuple[int, int, int], ...]

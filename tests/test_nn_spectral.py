@@ -157,3 +157,13 @@ def test_spectral_on_cuda_matches_cpu():
     spec.eval()
     with torch.no_grad():
         assert torch.allclose(spec(x.cuda()).cpu(), cpu, atol=1e-5)
+
+
+def test_clear_basis_cache_forgets_isotypic_bases_too():
+    from torchsym.nn import clear_basis_cache
+    from torchsym.nn.spectral import _CACHE
+
+    isotypic_basis(reps.regular(GROUPS["D4"]))
+    assert len(_CACHE) > 0
+    clear_basis_cache()
+    assert len(_CACHE) == 0

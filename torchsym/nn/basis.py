@@ -53,6 +53,7 @@ _DTYPE = torch.float64
 _CACHE_SIZE = 256
 _CACHE: OrderedDict[tuple, torch.Tensor] = OrderedDict()
 _GEN_CACHE: dict[int, tuple[Group, list[int]]] = {}
+_OTHER_CACHES: list[dict] = []  # caches of modules built on this one (spectral.py), cleared alike
 _METHODS = ("auto", "orbits", "nullspace", "reynolds")
 
 
@@ -291,9 +292,11 @@ def equivariant_basis_blocks(
 
 
 def clear_basis_cache() -> None:
-    """Forget every cached basis."""
+    """Forget every cached basis (equivariant bases and the isotypic bases of the spectral form)."""
     _CACHE.clear()
     _GEN_CACHE.clear()
+    for cache in _OTHER_CACHES:
+        cache.clear()
 
 
 def _cache_len() -> int:

@@ -30,13 +30,14 @@ from typing import NamedTuple
 import torch
 
 from torchsym.groups.representations import Representation
-from torchsym.nn.basis import rep_key
+from torchsym.nn.basis import _OTHER_CACHES, rep_key
 
 __all__ = ["SpectralPlan", "isotypic_basis", "spectral_apply", "spectral_plan", "spectral_weights"]
 
 _DTYPE = torch.float64
 _CACHE: OrderedDict[tuple, tuple[torch.Tensor, tuple[int, ...]] | None] = OrderedDict()
 _CACHE_SIZE = 64
+_OTHER_CACHES.append(_CACHE)  # emptied by clear_basis_cache()
 
 
 def isotypic_basis(rep: Representation) -> tuple[torch.Tensor, tuple[int, ...]] | None:

@@ -108,9 +108,10 @@ def main() -> None:
     torch.manual_seed(0)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, batch 256, float32, CPU")
     print(f"medians of {runs} runs of >= {iters} calls (>= {MIN_RUN_S * 1e3:.0f} ms a run); "
-          f"'control' is a second plain MLP against the first (the noise floor)\n")
+          f"'control' is a second plain MLP against the first (the noise floor), 'escnn' an escnn MLP "
+          f"of the same widths against plain\n")
     header = (f"{'case':<26}{'':>10}{'equivariant':>14}{'plain':>12}{'ratio':>8}"
-              f"{'control':>10}")
+              f"{'control':>10}{'escnn':>10}")
     print(header)
     print("-" * len(header))
     for gname, group, hidden in (
@@ -124,13 +125,19 @@ def main() -> None:
         x = torch.randn(256, group.dim)
         y = torch.randn(256, 1)
         control = plain_like(mlp)  # a second plain MLP: its ratio shows the noise floor
-        res = compare({"equivariant": mlp, "control": control, "plain": plain}, x, y, iters, runs)
+        models = {"equivariant": mlp, "control": control, "plain": plain}
+        try:
+            models["escnn"] = _EscnnMLP(group, gname, widths)
+        except ImportError:
+            pass
+        res = compare(models, x, y, iters, runs)
         case = f"{gname} hidden {widths}"
         for key in ("forward_train", "forward_eval", "train_step"):
             (te, ratio), (tp, _) = res[key]["equivariant"], res[key]["plain"]
             noise = res[key]["control"][1]
+            theirs = f"{res[key]['escnn'][1]:>9.2f}x" if "escnn" in res[key] else f"{'-':>10}"
             print(f"{case:<26}{key:>14}{te * 1e3:>10.3f} ms{tp * 1e3:>9.3f} ms{ratio:>7.2f}x"
-                  f"{noise:>10.2f}x")
+                  f"{noise:>10.2f}x{theirs}")
         e, p = res["params"]["equivariant"], res["params"]["plain"]
         print(f"{case:<26}{'params':>14}{e:>13d}{p:>12d}{e / p:>7.3f}x")
     group = Group.octahedral()
@@ -151,6 +158,35 @@ def main() -> None:
     print(f"same 48 x 48 block by the generic Reynolds solver: "
           f"{(time.perf_counter() - t0) * 1e3:.1f} ms")
     hidden_blocks(iters, runs)
+
+
+class _EscnnMLP(nn.Module):
+    """escnn MLP of the same widths: an irreducible input field of the group's dimension (2 for
+    D4, 3 for Oh; for speed only the sizes matter), regular hidden fields, one trivial output."""
+
+    IN_IRREP = {"D4": "irrep_1,1", "Oh": "irrep_[(1,),(1,)](0)"}
+
+    def __init__(self, group: Group, gname: str, widths: list[int]):
+        super().__init__()
+        from escnn import gspaces
+        from escnn import nn as enn
+
+        G, _ = group.to_escnn()
+        space = gspaces.no_base_space(G)
+        self.in_type = enn.FieldType(space, [G.representations[self.IN_IRREP[gname]]])
+        assert self.in_type.size == group.dim
+        types = [self.in_type] + [enn.FieldType(space, [G.regular_representation] * (w // group.order))
+                                  for w in widths] + [enn.FieldType(space, [G.trivial_representation])]
+        layers = []
+        for i, (a, b) in enumerate(zip(types[:-1], types[1:])):
+            layers.append(enn.Linear(a, b))
+            if i < len(widths):
+                layers.append(enn.ReLU(b))
+        self.net = enn.SequentialModule(*layers)
+        self._wrap = enn.GeometricTensor
+
+    def forward(self, x):
+        return self.net(self._wrap(x, self.in_type)).tensor
 
 
 class _EscnnBlock(nn.Module):

@@ -163,6 +163,16 @@ def _unit_entries(basis: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     return basis / rms[:, None, None], rms
 
 
+def param_versions(params: list[torch.Tensor]) -> tuple:
+    """What an eval-mode cache is keyed on: each parameter's in-place version and storage."""
+    return tuple((p._version, p.data_ptr()) for p in params)
+
+
+def cache_unusable(t: torch.Tensor) -> bool:
+    """A tensor cached under ``torch.inference_mode()`` cannot enter autograd outside it."""
+    return t.is_inference() and not torch.is_inference_mode_enabled()
+
+
 class _Cached(torch.autograd.Function):
     """Returns the cached eval-mode weight and bias; gradients still reach the coefficients."""
 
@@ -409,13 +419,10 @@ class EquivariantLinear(nn.Module):
         if self.training:
             w, b = self._expand(params)
         else:
-            version = tuple((p._version, p.data_ptr()) for p in params)
+            version = param_versions(params)
             buffers = self._buffers  # direct dict access: Module.__getattr__ costs ~0.6 us
             w, b = buffers["_weight_cache"], buffers["_bias_cache"]
-            # a weight cached under torch.inference_mode() cannot enter autograd later: rebuild
-            if w is None or version != self._cache_version or (
-                w.is_inference() and not torch.is_inference_mode_enabled()
-            ):
+            if w is None or version != self._cache_version or cache_unusable(w):
                 with torch.no_grad():
                     w, b = self._expand(params)
                 # straight into the dict: Module.__setattr__ on a buffer costs ~20 us
@@ -464,11 +471,9 @@ class EquivariantLinear(nn.Module):
             weights = spectral_weights(coeff, [buffers[n] for n in names])
             bias = self._bias_vector(params[1:], coeff)
         else:
-            version = tuple((p._version, p.data_ptr()) for p in params)
+            version = param_versions(params)
             hit = self._spectral_cache
-            if hit is None or hit[0] != version or (
-                hit[1][0].is_inference() and not torch.is_inference_mode_enabled()
-            ):
+            if hit is None or hit[0] != version or cache_unusable(hit[1][0]):
                 with torch.no_grad():
                     hit = (version, spectral_weights(coeff, [buffers[n] for n in names]),
                            self._bias_vector(params[1:], coeff))

@@ -12,7 +12,13 @@ from torch.nn.modules import module as _module
 
 from torchsym.groups import representations as reps
 from torchsym.groups.group import Group
-from torchsym.nn.linear import EquivariantLinear, RepSpec, check_group, check_init_gain
+from torchsym.nn.linear import (
+    EquivariantLinear,
+    RepSpec,
+    check_group,
+    check_init_gain,
+    param_versions,
+)
 
 __all__ = ["EquivariantMLP"]
 
@@ -109,7 +115,7 @@ class EquivariantMLP(nn.Module):
         checks cost ~5 us a layer here, which is most of the gap to a plain MLP at small widths."""
         mods = list(self.net)
         params = [p for m in mods if isinstance(m, EquivariantLinear) for p in m._params()]
-        version = tuple((p._version, p.data_ptr()) for p in params)
+        version = param_versions(params)
         plan = self._eval_plan
         if plan is None or plan[0] != version or len(plan[1]) != len(mods):
             plan = (version, [

@@ -136,17 +136,18 @@ def test_block_split_keeps_whole_blocks_together():
     from torchsym.discovery.calibration import BLOCKS, _halves
 
     pts = torch.arange(1000, dtype=torch.float64)[:, None].repeat(1, 2)  # row i holds i
-    halves, used = _halves(pts, "blocks", torch.Generator().manual_seed(0))
+    halves, labels, used = _halves(pts, "blocks", torch.Generator().manual_seed(0))
     assert used == "blocks"
     rows = [h[:, 0].long() for h in halves]
     assert sorted(torch.cat(rows).tolist()) == list(range(1000))
     block = torch.arange(1000) * BLOCKS // 1000
+    assert all(torch.equal(lab, block[r]) for lab, r in zip(labels, rows))  # each row's own block
     owner = torch.zeros(1000, dtype=torch.long)
     owner[rows[1]] = 1
     for b in range(BLOCKS):  # every block lies wholly in one half, and each half has half the blocks
         assert owner[block == b].unique().numel() == 1
     assert int(owner[torch.searchsorted(block, torch.arange(BLOCKS))].sum()) == BLOCKS // 2
-    again, _ = _halves(pts, "blocks", torch.Generator().manual_seed(0))
+    again, _, _ = _halves(pts, "blocks", torch.Generator().manual_seed(0))
     assert all(torch.equal(a, b) for a, b in zip(halves, again))
 
 
@@ -158,6 +159,36 @@ def test_block_split_gives_trajectory_buffers_an_honest_tolerance():
     blocks = torchsym.discover(pts, seed=0, split="blocks").params
     assert rand["split"] == "random" and blocks["split"] == "blocks"
     assert blocks["median_radius"] > 2.5 * rand["median_radius"]
+
+
+def test_design_effect_measures_misses_that_come_in_blocks():
+    from torchsym.discovery.calibration import Fold, _design_effect
+
+    blocks = torch.arange(2048) * 64 // 2048  # 32 tests in each of 64 blocks
+    fold = [Fold(torch.zeros(1, 2), torch.zeros(2048, 2), torch.ones(1), blocks)]
+    g = torch.Generator().manual_seed(0)
+    scattered = torch.rand(2048, generator=g) < 0.02  # independent misses: no inflation
+    assert _design_effect(scattered, fold) < 1.6
+    clumped = torch.zeros(2048, dtype=torch.bool)  # the same number of misses, in two blocks
+    clumped[:int(scattered.sum())] = True
+    assert _design_effect(clumped, fold) > 10
+    unblocked = [Fold(torch.zeros(1, 2), torch.zeros(2048, 2), torch.ones(1))]
+    assert _design_effect(clumped, unblocked) == 1.0  # a random split: binomial
+
+
+def test_trajectory_buffers_widen_the_decision_margin_by_their_design_effect():
+    from torchsym.discovery.calibration import decision_threshold
+
+    pts = _walks(200, 10, 0.01, seed=0)
+    rand = torchsym.discover(pts, seed=0, split="random").params
+    blocks = torchsym.discover(pts, seed=0, split="blocks").params
+    assert rand["design_effect"] == 1.0 and blocks["design_effect"] > 1.5
+    # the threshold is the binomial one with the variance scaled by the design effect
+    plain = decision_threshold(blocks["baseline"], blocks["num_tests"])
+    assert blocks["threshold"] == pytest.approx(
+        decision_threshold(blocks["baseline"], blocks["num_tests"], deff=blocks["design_effect"]))
+    assert blocks["threshold"] < plain
+    assert torchsym.discover(pts, seed=0, split="blocks").group.name == "O(2)"  # the disc, still
 
 
 def test_block_split_changes_nothing_on_independent_points():
@@ -188,3 +219,26 @@ def test_split_is_validated():
         torchsym.discover(demo_points("square", 500), method="paper", split="blocks")
     with pytest.raises(ValueError, match="split"):
         calibrate(demo_points("square", 500), num_tests=None, generator=torch.Generator(), split="bogus")
+
+
+def test_a_tilted_mirror_still_adds_its_coset_to_a_continuous_group():
+    # a refined mirror can tilt the rotation axis by a few degrees: the group must still gain the
+    # mirror coset (the exact member of it is then verified), not drop it as a non-normaliser
+    from torchsym.discovery.assemble import assemble_group
+    from torchsym.discovery.calibration import calibrate
+    from torchsym.transforms import rotation_3d
+
+    pts = demo_points("dome", 2000, seed=0)  # Cinfv about z
+    cal = calibrate(pts, num_tests=None, generator=torch.Generator().manual_seed(0))
+    z = torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64)
+    tilt = rotation_3d(torch.tensor([[0.0, 1.0, 0.0]], dtype=torch.float64),
+                       torch.tensor([math.radians(3.0)], dtype=torch.float64))[0]
+    normal = tilt @ torch.tensor([1.0, 0.0, 0.0], dtype=torch.float64)  # 3 degrees out of the plane
+    mirror = torch.eye(3, dtype=torch.float64) - 2 * torch.outer(normal, normal)
+    assert float((mirror @ z - z).abs().max()) > 0.05  # beyond the group's own axis check
+    group = assemble_group(3, mirror[None], torch.ones(1), z, cal.confidence, cal.threshold, atol=0.05)
+    assert group.name == "Cinfv"
+    assert group.contains(torch.diag(torch.tensor([1.0, -1.0, 1.0], dtype=torch.float64)), atol=1e-9)
+    # and a candidate of the wrong coset for the set (z -> -z across the table) is still refused
+    flip = torch.diag(torch.tensor([1.0, 1.0, -1.0], dtype=torch.float64))
+    assert assemble_group(3, flip[None], torch.ones(1), z, cal.confidence, cal.threshold, atol=0.05).name == "Cinf"

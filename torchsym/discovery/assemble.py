@@ -9,7 +9,7 @@ from typing import Callable
 import torch
 
 from ..groups import Group
-from ..transforms import describe_matrix, rotation_2d, rotation_3d
+from ..transforms import describe_matrix, perpendicular, rotation_2d, rotation_3d
 
 __all__ = ["assemble_group"]
 
@@ -139,6 +139,23 @@ def _align(els: torch.Tensor, tol: float) -> torch.Tensor:
     return q @ els @ q.T
 
 
+def _coset_representative(axis: torch.Tensor, image: float, det: float) -> torch.Tensor | None:
+    """With every rotation about ``axis`` in the group, an element that maps the axis to
+    ``sign(image) * axis`` is known up to its coset: return that coset's simplest member.
+
+    An approximate (refined) element may tilt the axis by a few degrees; its coset is what
+    enlarges the group, and the verification then tests the exact coset. ``None`` for a rotation
+    about the axis itself (nothing new).
+    """
+    e = perpendicular(axis)
+    eye = torch.eye(3, dtype=torch.float64)
+    if det > 0:
+        return None if image > 0 else 2 * torch.outer(e, e) - eye  # a half-turn about e
+    if image > 0:
+        return eye - 2 * torch.outer(e, e)  # the mirror across the plane of axis and axis x e
+    return eye - 2 * torch.outer(axis, axis)  # the mirror across the plane normal to the axis
+
+
 def _verify(group: Group, test: Callable[[torch.Tensor], torch.Tensor], threshold: float, known: Group | None,
             strict: bool) -> bool:
     els = group.elements if group.is_finite else group.discretize(_CHECK_ORDER).elements
@@ -192,9 +209,12 @@ def assemble_group(dim: int, elements: torch.Tensor, confidences: torch.Tensor,
             if h is None:
                 continue
             if dim == 3:
-                image = h @ axis
-                if float(torch.abs(image @ axis)) < 1 - atol:
+                image = float(h @ axis @ axis)
+                if abs(image) < 1 - atol:
                     continue  # does not normalise the rotation axis
+                h = _coset_representative(axis, image, float(torch.linalg.det(h)))
+                if h is None:
+                    continue
             elif float(torch.linalg.det(h)) < 0:
                 # with every rotation present, all mirrors are one coset: use (x, y) -> (x, -y)
                 h = torch.diag(torch.tensor([1.0, -1.0], dtype=torch.float64))

@@ -101,7 +101,8 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, spli
     params = {"method": "calibrated", "scale": cal.scale, "knn": KNN, "median_radius": cal.median_radius,
               "baseline": cal.baseline, "threshold": cal.threshold, "num_tests": cal.num_tests,
               "reference_points": int(cal.folds[0].reference.shape[0]), "angle_increment": step, "snap_atol": atol,
-              "seed": seed, "device": str(pts.device), "epsilon": epsilon, "split": cal.split}
+              "seed": seed, "device": str(pts.device), "epsilon": epsilon, "split": cal.split,
+              "design_effect": cal.deff}
     return SymmetryReport("calibrated", d, n, params, [r for _, r in results],
                           describe_elements(group, test), group, timings, point_sample(pts, gen))
 
@@ -182,7 +183,7 @@ def _screen_axes(cal: Calibration, step: float, count: int, n_axes: int = 96, ke
     axes = _dedupe_axes(extra + grid)
     f0 = cal.folds[0]
     sub = [(f0.tests[:128], f0.reference, f0.radius)]
-    thr = decision_threshold(cal.baseline, sub[0][0].shape[0])
+    thr = decision_threshold(cal.baseline, sub[0][0].shape[0], deff=cal.deff)
     scores = []
     for axis in axes:
         best = 0.0

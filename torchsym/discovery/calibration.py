@@ -26,8 +26,16 @@ scale, the density and the shape of the buffer (its Sec. IV-B). Here:
    (when the density is symmetric; the adaptive scale absorbs smooth asymmetry), so its miss rate
    ``m_g`` should match the identity's ``m_0 = 1 - coverage``. A candidate is accepted when
    ``m_g <= m_0 + max(m_0 / 2, z * sigma)``, with ``sigma`` the standard error of the difference
-   of two binomial proportions on ``T`` tests: the miss rate must be neither significantly nor
-   substantially (more than 1.5 times) worse than the identity's.
+   of two miss rates on ``T`` tests: the miss rate must be neither significantly nor
+   substantially (more than 1.5 times) worse than the identity's. For independent tests
+   (``split="random"``) ``sigma`` is binomial. With ``split="blocks"`` the tests of one block come
+   from a few trajectories and miss together (a walk into a region no other walk reached misses
+   with all its points), so the binomial error is too narrow, 1.5-4x on FetchPush exploration
+   buffers. There ``sigma`` is the cluster-robust (block) standard error of the identity's miss
+   rate, times sqrt 2: under the null hypothesis a symmetry maps a held-out block to where a fresh
+   block would lie, so the candidate's miss rate has the identity's sampling variance, and the
+   difference of the two at most twice that (they are positively correlated). The ratio of the
+   two variances is the design effect ``deff`` (never below 1).
 """
 
 from __future__ import annotations
@@ -54,6 +62,7 @@ class Fold:
     reference: torch.Tensor  # (Nr, d)
     tests: torch.Tensor  # (T, d)
     radius: torch.Tensor  # (Nr,) per-reference-point tolerance
+    blocks: torch.Tensor | None = None  # (T,) block of each test (split="blocks"), CPU
 
 
 @dataclass
@@ -63,6 +72,7 @@ class Calibration:
     baseline: float  # the identity's confidence on the held-out tests
     threshold: float  # accept iff confidence >= threshold
     split: str = "random"  # how the halves were drawn (a small buffer is always split at random)
+    deff: float = 1.0  # design effect: the identity's block-clustered miss variance / binomial
 
     @property
     def num_tests(self) -> int:
@@ -81,36 +91,66 @@ class Calibration:
         return torch.cat(hits, dim=1).float().mean(dim=1)
 
     def with_fixed_radius(self, epsilon: float) -> "Calibration":
-        folds = [Fold(f.reference, f.tests, torch.full_like(f.radius, epsilon)) for f in self.folds]
-        q = torch.cat([scaled_nn_distance(f.tests, f.reference, epsilon) for f in folds])
-        base = float((q <= 1).float().mean())
-        return Calibration(folds, 1.0, base, decision_threshold(base, q.numel()), self.split)
+        folds = [Fold(f.reference, f.tests, torch.full_like(f.radius, epsilon), f.blocks) for f in self.folds]
+        miss = torch.cat([scaled_nn_distance(f.tests, f.reference, epsilon) for f in folds]).cpu() > 1
+        base = 1.0 - float(miss.double().mean())
+        deff = _design_effect(miss, self.folds)
+        return Calibration(folds, 1.0, base, decision_threshold(base, miss.numel(), deff=deff), self.split, deff)
 
 
-def decision_threshold(baseline: float, num_tests: int, z: float = Z) -> float:
+def decision_threshold(baseline: float, num_tests: int, z: float = Z, deff: float = 1.0) -> float:
     """Accept iff confidence >= this: ``1 - (m0 + max(m0 / 2, z * sigma))``.
 
     ``sigma`` is the standard error of the difference of two miss rates, the candidate's and the
-    identity's baseline, each measured on ``num_tests`` points.
+    identity's baseline, each measured on ``num_tests`` points: binomial, times ``sqrt(deff)``
+    for tests drawn in correlated blocks.
     """
     m0 = max(1.0 - baseline, 0.5 / num_tests)
-    sigma = math.sqrt(2 * m0 * (1 - m0) / num_tests)
+    sigma = math.sqrt(2 * m0 * (1 - m0) * max(deff, 1.0) / num_tests)
     return 1.0 - (m0 + max(0.5 * m0, z * sigma))
 
 
-def _halves(points: torch.Tensor, split: str, generator: torch.Generator) -> tuple[list[torch.Tensor], str]:
-    """The two halves, each in random row order, and the split used (``"random"`` under 128 rows)."""
+def _design_effect(miss: torch.Tensor, folds: list[Fold]) -> float:
+    """Block-clustered variance of the mean of ``miss`` (bool, the tests of ``folds`` in order)
+    over its binomial variance; 1 without blocks.
+
+    The cluster-robust estimate ``G/(G-1) sum_b (sum_{t in b} (x_t - mean))^2 / T^2`` over the
+    ``G`` blocks that hold tests. Under 8 such blocks, or with no miss at all, there is nothing
+    to estimate and the tests are taken as independent.
+    """
+    if any(f.blocks is None for f in folds):
+        return 1.0
+    blocks = torch.cat([f.blocks for f in folds])
+    x = miss.double()
+    t, m = x.numel(), float(x.mean())
+    if m <= 0 or m >= 1:
+        return 1.0
+    sums = torch.bincount(blocks, weights=x - m)
+    g = int((torch.bincount(blocks) > 0).sum())
+    if g < 8:
+        return 1.0
+    clustered = g / (g - 1) * float(sums.pow(2).sum()) / t**2
+    return max(1.0, clustered / (m * (1 - m) / t))
+
+
+def _halves(points: torch.Tensor, split: str, generator: torch.Generator):
+    """The two halves, each in random row order, the block of each of their rows (CPU; ``None``
+    for a random split) and the split used (``"random"`` under 128 rows)."""
     n = points.shape[0]
     if split == "random" or n < 2 * BLOCKS:
         perm = torch.randperm(n, generator=generator).to(points.device)
-        return [points[perm[: n // 2]], points[perm[n // 2 :]]], "random"
+        return [points[perm[: n // 2]], points[perm[n // 2 :]]], [None, None], "random"
     block = torch.arange(n) * BLOCKS // n  # (n,) block of each row, in row order
     first = torch.zeros(BLOCKS, dtype=torch.bool)
     first[torch.randperm(BLOCKS, generator=generator)[: BLOCKS // 2]] = True
-    side = first[block].to(points.device)
-    # each half in random row order, so that taking its first rows as tests is a random draw
-    return [h[torch.randperm(h.shape[0], generator=generator).to(points.device)]
-            for h in (points[side], points[~side])], "blocks"
+    side = first[block]
+    halves, labels = [], []
+    for rows in (side.nonzero().flatten(), (~side).nonzero().flatten()):
+        # each half in random row order, so that taking its first rows as tests is a random draw
+        rows = rows[torch.randperm(rows.numel(), generator=generator)]
+        halves.append(points[rows.to(points.device)])
+        labels.append(block[rows])
+    return halves, labels, "blocks"
 
 
 def calibrate(points: torch.Tensor, *, num_tests: int | None, generator: torch.Generator,
@@ -118,17 +158,19 @@ def calibrate(points: torch.Tensor, *, num_tests: int | None, generator: torch.G
     if split not in SPLITS:
         raise ValueError(f"split must be one of {SPLITS}, got {split!r}")
     n = points.shape[0]
-    halves, split = _halves(points, split, generator)
+    halves, labels, split = _halves(points, split, generator)
     total = min(n, num_tests if num_tests is not None else max_tests)
     if split == "random":
         per_fold = [total // 2 + (total % 2), total // 2]
     else:  # fold 0 draws its tests from halves[1]: in proportion, as the block halves differ a little
         first = min(halves[1].shape[0], max(total - halves[0].shape[0], round(total * halves[1].shape[0] / n)))
         per_fold = [first, total - first]
-    raw = []
-    for i, (ref, pool) in enumerate([(halves[0], halves[1]), (halves[1], halves[0])]):
+    raw, test_blocks = [], []
+    for i, (ref, pool, pool_blocks) in enumerate([(halves[0], halves[1], labels[1]),
+                                                  (halves[1], halves[0], labels[0])]):
         ref = ref[:max_reference]
         tests = pool[: per_fold[i]]
+        test_blocks.append(None if pool_blocks is None else pool_blocks[: per_fold[i]])
         rho = knn_distance(ref, KNN)
         positive = rho[rho > 0]
         floor = float(positive.median()) * 1e-3 if positive.numel() else 1e-12
@@ -149,5 +191,9 @@ def calibrate(points: torch.Tensor, *, num_tests: int | None, generator: torch.G
     s_odd = float(torch.quantile(odd, COVERAGE))
     scale = max(0.5 * (s_even + s_odd), 1e-9)
     baseline = 0.5 * (float((odd <= s_even).double().mean()) + float((even <= s_odd).double().mean()))
-    folds = [Fold(ref, tests, rho * scale) for ref, tests, rho, _ in raw]
-    return Calibration(folds, scale, baseline, decision_threshold(baseline, q.numel()), split)
+    folds = [Fold(ref, tests, rho * scale, blk) for (ref, tests, rho, _), blk in zip(raw, test_blocks)]
+    # the identity's misses, each test judged by the quantile of the other parity (as the baseline)
+    parity = torch.arange(q.numel(), device=q.device) % 2
+    miss = torch.where(parity == 0, q > s_odd, q > s_even)
+    deff = _design_effect(miss.cpu(), folds)
+    return Calibration(folds, scale, baseline, decision_threshold(baseline, q.numel(), deff=deff), split, deff)

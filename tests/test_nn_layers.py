@@ -310,3 +310,28 @@ def test_weights_cached_in_inference_mode_do_not_break_autograd_later(hidden):
     c.sum().backward()
     assert torch.allclose(a, b) and torch.allclose(b, c.detach())
     assert all(p.grad is not None for p in mlp.parameters() if p.requires_grad)
+
+
+def test_kron_expansion_gives_the_dense_weight_and_gradients(monkeypatch):
+    # small blocks expand in one matmul against a Kronecker-expanded basis; it must be the
+    # same weight, and give the same coefficient gradients, as the dense form's
+    import torchsym.nn.linear as lin
+
+    g = Group.dihedral(4)
+    ins = [(reps.standard(g), 3), (reps.regular(g), 2)]
+    outs = [(reps.regular(g), 4), (reps.trivial(g), 2)]
+    torch.manual_seed(0)
+    small = lin.EquivariantLinear(g, ins, outs)
+    monkeypatch.setattr(lin, "KRON_MAX_MACS", -1)
+    dense = lin.EquivariantLinear(g, ins, outs)
+    assert {e[1] for row in small._plan for e in row if e} == {"kron"}
+    assert {e[1] for row in dense._plan for e in row if e} == {"dense"}
+    dense.load_state_dict(small.state_dict())
+    x = torch.randn(7, small.in_features)
+    for layer in (small, dense):
+        layer(x).pow(2).sum().backward()
+    assert torch.allclose(small.weight, dense.weight, atol=1e-6)
+    for a, b in zip(small.parameters(), dense.parameters()):
+        assert torch.allclose(a.grad, b.grad, atol=1e-5)
+    assert check_equivariance(small, g, reps.direct_sum(*[r for r, m in ins for _ in range(m)]),
+                              reps.direct_sum(*[r for r, m in outs for _ in range(m)])) <= 1e-5

@@ -59,6 +59,11 @@ SPECTRAL_MIN_MACS = 2 ** 19
 """Dense multiply-adds per sample (``out_features * in_features``) from which ``"auto"`` considers
 the spectral form: about 724 x 724 features (15 regular channels of a 48-element group)."""
 
+KRON_MAX_MACS = 2 ** 20
+"""Largest weight block expanded in one matmul against a Kronecker-expanded basis (see
+``EquivariantLinear._basis_buffers``), in multiply-adds per expansion: the 64- and 128-wide
+regular layers of a 2-element group, the input and output layers of most networks."""
+
 
 class Field(NamedTuple):
     """``mult`` consecutive copies of the block representation ``rep``."""
@@ -267,7 +272,8 @@ class EquivariantLinear(nn.Module):
         self.use_bias = bias
         self.coeffs = nn.ParameterList()
         self.bias_coeffs = nn.ParameterList()
-        # one entry per (out field, in field): None or (param index, form, buffer prefix)
+        # one entry per (out field, in field): None or (param index, form, basis buffer, the
+        # expansion's buffer: the basis itself for form "dense", its Kronecker form for "kron")
         self._plan: list[list[tuple | None]] = []
         self._bias_plan: list[tuple | None] = []
         names: dict[tuple, str] = {}
@@ -278,9 +284,9 @@ class EquivariantLinear(nn.Module):
                 if basis.shape[0] == 0:
                     row.append(None)
                     continue
-                prefix, form = self._basis_buffers(names, (fi.key, fo.key), basis)
+                prefix, form, expansion = self._basis_buffers(names, (fi.key, fo.key), basis, fo.mult, fi.mult)
                 self.coeffs.append(nn.Parameter(torch.empty(fo.mult, fi.mult, basis.shape[0])))
-                row.append((len(self.coeffs) - 1, form, prefix))
+                row.append((len(self.coeffs) - 1, form, prefix, expansion))
             self._plan.append(row)
             inv = invariant_basis(fo.rep) if bias else torch.zeros(0, fo.rep.size)
             if inv.shape[0]:
@@ -337,12 +343,18 @@ class EquivariantLinear(nn.Module):
             self.register_buffer(names[-1], block.float(), persistent=False)
         return plan.runs, tuple(names)
 
-    def _basis_buffers(self, names: dict, key: tuple, basis: torch.Tensor) -> tuple[str, str]:
-        """Register the ``(k, b_out, b_in)`` block basis once per block pair.
+    def _basis_buffers(self, names: dict, key: tuple, basis: torch.Tensor, mo: int, mi: int) -> tuple[str, str, str]:
+        """Register the ``(k, b_out, b_in)`` block basis once per block pair; ``(its name, the
+        form of the expansion, the name of the expansion's buffer)``.
 
-        One dense form for every basis: expanding it is a single ``(m_o m_i, k) @ (k, b_o b_i)``
-        matmul, whose backward is a matmul too. (A gather of the nonzeros of permutation-like
-        bases was tried and is slower in a training step: its backward is a scatter-add.)
+        ``"dense"``: a ``(m_o m_i, k) @ (k, b_o b_i)`` matmul, then a transpose-copy into the
+        ``(o a, i b)`` layout (a gather of the nonzeros of permutation-like bases was tried and is
+        slower in a training step: its backward is a scatter-add). ``"kron"``, for blocks of at
+        most :data:`KRON_MAX_MACS`: one ``(m_o, m_i k) @ (m_i k, b_o m_i b_i)`` matmul against
+        ``E[(i, k), (a, i', b)] = delta_{i i'} B[k, a, b]``, which lands in the layout directly.
+        It does ``m_i`` times the arithmetic but two fewer kernels forward and backward, which is
+        what a small layer's step costs (a 64-wide layer of a 2-element group: 0.26 M multiply-
+        adds, a forward and backward ~1.5x faster than the dense form's).
         """
         if key not in names:
             prefix = f"basis{len(names)}"
@@ -350,7 +362,18 @@ class EquivariantLinear(nn.Module):
             scaled, rms = _unit_entries(basis)
             self.register_buffer(prefix, scaled.float(), persistent=False)
             self.register_buffer(f"{prefix}_rms", rms.float(), persistent=False)
-        return names[key], "dense"
+        prefix = names[key]
+        k, bo, bi = basis.shape
+        if mo * mi * mi * k * bo * bi > KRON_MAX_MACS:
+            return prefix, "dense", prefix
+        name = f"{prefix}_kron{mi}"
+        if name not in self._buffers:
+            scaled = self._buffers[prefix]
+            kron = scaled.new_zeros(mi, k, bo, mi, bi)
+            idx = torch.arange(mi)
+            kron[idx, :, :, idx, :] = scaled
+            self.register_buffer(name, kron.reshape(mi * k, bo * mi * bi), persistent=False)
+        return prefix, "kron", name
 
     def reset_parameters(self) -> None:
         """Closed-form variance-preserving init of the coefficients, times ``init_gain``; zero bias."""
@@ -378,10 +401,13 @@ class EquivariantLinear(nn.Module):
         mods = self._modules
         return [*mods["coeffs"]._parameters.values(), *mods["bias_coeffs"]._parameters.values()]
 
-    def _block(self, coeff: torch.Tensor, form: str, prefix: str) -> torch.Tensor:
-        """``(m_o b_o, m_i b_i)`` weight block: ``W[o a, i b] = sum_k c[o, i, k] B[k, a, b]``."""
+    def _block(self, coeff: torch.Tensor, form: str, name: str, in_size: int) -> torch.Tensor:
+        """``(m_o b_o, m_i b_i)`` weight block: ``W[o a, i b] = sum_k c[o, i, k] B[k, a, b]``;
+        ``in_size = m_i b_i``."""
         mo, mi, k = coeff.shape
-        basis = self._buffers[prefix]
+        basis = self._buffers[name]
+        if form == "kron":  # basis: (m_i k, b_o m_i b_i)
+            return torch.mm(coeff.reshape(mo, mi * k), basis).view(-1, in_size)
         _, bo, bi = basis.shape
         w = coeff.reshape(mo * mi, k) @ basis.reshape(k, bo * bi)
         return w.view(mo, mi, bo, bi).transpose(1, 2).reshape(mo * bo, mi * bi)
@@ -393,7 +419,7 @@ class EquivariantLinear(nn.Module):
         rows = []
         for fo, row in zip(self.out_fields, self._plan):
             blocks = [
-                self._block(coeffs[e[0]], e[1], e[2])
+                self._block(coeffs[e[0]], e[1], e[3], fi.size)
                 if e is not None
                 else like.new_zeros(fo.size, fi.size)
                 for fi, e in zip(self.in_fields, row)

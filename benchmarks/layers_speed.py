@@ -11,7 +11,10 @@ time of an EquivariantLinear with 32 regular channels of Oh in and out (basis ca
 Then the hidden block alone (32 regular channels in and out, Linear -> ReLU -> Linear) for
 torchsym (``algorithm="auto"``, and ``"dense"`` forced), escnn (``nn.Linear`` on
 ``gspaces.no_base_space``, the group from ``Group.to_escnn``, inputs wrapped as a GeometricTensor
-each call, as a user would) and plain torch.
+each call, as a user would) and plain torch. Last, the two expansions of a small weight block
+(``"kron"``: one matmul against a Kronecker-expanded basis; ``"dense"``: a matmul and a
+transpose-copy; :data:`torchsym.nn.linear.KRON_MAX_MACS` picks), in the same hidden block at the
+widths of small RL networks.
 The models of one comparison are timed in turn within each run; a time is the median over runs
 and a ratio the median of the per-run ratios to plain torch, so a burst of load on the shared
 machine moves numerator and denominator together.
@@ -158,6 +161,44 @@ def main() -> None:
     print(f"same 48 x 48 block by the generic Reynolds solver: "
           f"{(time.perf_counter() - t0) * 1e3:.1f} ms")
     hidden_blocks(iters, runs)
+    expansion_forms(iters, runs)
+
+
+def expansion_forms(iters: int, runs: int) -> None:
+    import torchsym.nn.linear as lin
+
+    print("\nexpansion of small blocks: the hidden block (Linear -> ReLU -> Linear) of regular channels,"
+          "\nbatch 256; 'kron' and 'dense' forced for every block; ratios are medians of per-run ratios")
+    header = (f"{'case':<16}{'kron MACs':>11}{'auto':>7}{'':>12}{'kron':>11}{'dense':>11}{'plain':>11}"
+              f"{'kron/plain':>12}{'dense/plain':>13}")
+    print(header)
+    print("-" * len(header))
+    saved = lin.KRON_MAX_MACS
+    try:
+        for gname, group, width in (("D1", Group.dihedral(1), 64), ("D1", Group.dihedral(1), 128),
+                                    ("D1", Group.dihedral(1), 256), ("D4", Group.dihedral(4), 64),
+                                    ("D4", Group.dihedral(4), 128), ("D8", Group.dihedral(8), 64),
+                                    ("D8", Group.dihedral(8), 128)):
+            reg, m = reps.regular(group), width // group.order
+
+            def block(limit):
+                lin.KRON_MAX_MACS = limit
+                return nn.Sequential(EquivariantLinear(group, (reg, m), (reg, m), algorithm="dense"), nn.ReLU(),
+                                     EquivariantLinear(group, (reg, m), (reg, m), algorithm="dense"))
+
+            models = {"kron": block(2 ** 62), "dense": block(-1),
+                      "plain": nn.Sequential(nn.Linear(width, width), nn.ReLU(), nn.Linear(width, width))}
+            lin.KRON_MAX_MACS = saved
+            auto = block(saved)[0]._plan[0][0][1]
+            k = models["kron"][0].coeffs[0].shape[-1]
+            macs = m * m * m * k * group.order ** 2
+            x, y = torch.randn(256, width), torch.randn(256, width)
+            row = compare(models, x, y, iters, runs)["train_step"]
+            print(f"{gname + ' ' + str(width) + ' wide':<16}{macs / 1e6:>10.2f}M{auto:>7}{'train_step':>12}"
+                  + "".join(f"{row[n][0] * 1e3:>8.3f} ms" for n in ("kron", "dense", "plain"))
+                  + f"{row['kron'][1]:>11.2f}x{row['dense'][1]:>12.2f}x")
+    finally:
+        lin.KRON_MAX_MACS = saved
 
 
 class _EscnnMLP(nn.Module):

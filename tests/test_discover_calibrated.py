@@ -188,7 +188,9 @@ def test_trajectory_buffers_widen_the_decision_margin_by_their_design_effect():
     assert blocks["threshold"] == pytest.approx(
         decision_threshold(blocks["baseline"], blocks["num_tests"], deff=blocks["design_effect"]))
     assert blocks["threshold"] < plain
-    assert torchsym.discover(pts, seed=0, split="blocks").group.name == "O(2)"  # the disc, still
+    report = torchsym.discover(pts, seed=0, split="blocks")
+    assert report.group.name == "O(2)"  # the disc, still
+    assert f"in blocks (design effect {blocks['design_effect']:.2g})" in str(report)
 
 
 def test_block_split_changes_nothing_on_independent_points():

@@ -75,6 +75,14 @@ class FamilyResult:
         )
 
 
+def _split_note(params: dict) -> str:
+    """How the held-out tests were drawn, for the report's header (older reports: nothing)."""
+    if params.get("split") != "blocks":
+        return ""
+    deff = params.get("design_effect")
+    return " in blocks" + (f" (design effect {deff:.2g})" if deff is not None else "")
+
+
 @dataclass
 class SymmetryReport:
     """The result of :func:`torchsym.discover`.
@@ -84,7 +92,8 @@ class SymmetryReport:
         dim: 2 or 3.
         num_points: buffer size.
         params: the parameters used; for the calibrated mode also the tolerance it derived
-            (``scale``, ``median_radius``), the identity's ``baseline`` and the ``threshold``.
+            (``scale``, ``median_radius``), the identity's ``baseline`` and the ``threshold``,
+            the ``split`` of the held-out tests and its ``design_effect`` (1 for a random split).
         families: per family, the confidence of every tested member.
         elements: the refined accepted elements, as dicts (kind, axis, angle, confidence, matrix).
         group: the exact :class:`~torchsym.Group` the accepted elements generate.
@@ -191,7 +200,8 @@ class SymmetryReport:
         else:
             lines.append(f"  tolerance: {p['scale']:.3g} x {p['knn']}-NN distance (median radius "
                          f"{p['median_radius']:.3g}); identity confidence {p['baseline']:.3f}; "
-                         f"accept if confidence >= {p['threshold']:.3f}; {p['num_tests']} held-out tests")
+                         f"accept if confidence >= {p['threshold']:.3f}; {p['num_tests']} held-out tests"
+                         + _split_note(p))
         lines.append(f"  {'family':<40} {'tested':>6} {'accepted':>8}  max conf  accepted angles (deg)")
         for fam in self.families:
             acc = fam.accepted

@@ -13,7 +13,7 @@ torchsym (``algorithm="auto"``, and ``"dense"`` forced), escnn (``nn.Linear`` on
 ``gspaces.no_base_space``, the group from ``Group.to_escnn``, inputs wrapped as a GeometricTensor
 each call, as a user would) and plain torch. Last, the two expansions of a small weight block
 (``"kron"``: one matmul against a Kronecker-expanded basis; ``"dense"``: a matmul and a
-transpose-copy; :data:`torchsym.nn.linear.KRON_MAX_MACS` picks), in the same hidden block at the
+transpose-copy; ``KRON_MAX_BASIS`` and ``KRON_MAX_MACS`` of ``torchsym.nn.linear`` pick), in the same hidden block at the
 widths of small RL networks.
 The models of one comparison are timed in turn within each run; a time is the median over runs
 and a ratio the median of the per-run ratios to plain torch, so a burst of load on the shared
@@ -173,7 +173,7 @@ def expansion_forms(iters: int, runs: int) -> None:
               f"{'kron/plain':>12}{'dense/plain':>13}")
     print(header)
     print("-" * len(header))
-    saved = lin.KRON_MAX_MACS
+    saved = lin.KRON_MAX_MACS, lin.KRON_MAX_BASIS
     try:
         for gname, group, width in (("D1", Group.dihedral(1), 64), ("D1", Group.dihedral(1), 128),
                                     ("D1", Group.dihedral(1), 256), ("D4", Group.dihedral(4), 64),
@@ -181,14 +181,13 @@ def expansion_forms(iters: int, runs: int) -> None:
                                     ("D8", Group.dihedral(8), 128)):
             reg, m = reps.regular(group), width // group.order
 
-            def block(limit):
-                lin.KRON_MAX_MACS = limit
+            def block(limits):
+                lin.KRON_MAX_MACS, lin.KRON_MAX_BASIS = limits
                 return nn.Sequential(EquivariantLinear(group, (reg, m), (reg, m), algorithm="dense"), nn.ReLU(),
                                      EquivariantLinear(group, (reg, m), (reg, m), algorithm="dense"))
 
-            models = {"kron": block(2 ** 62), "dense": block(-1),
+            models = {"kron": block((2 ** 62, 2 ** 62)), "dense": block((-1, -1)),
                       "plain": nn.Sequential(nn.Linear(width, width), nn.ReLU(), nn.Linear(width, width))}
-            lin.KRON_MAX_MACS = saved
             auto = block(saved)[0]._plan[0][0][1]
             k = models["kron"][0].coeffs[0].shape[-1]
             macs = m * m * m * k * group.order ** 2
@@ -198,7 +197,7 @@ def expansion_forms(iters: int, runs: int) -> None:
                   + "".join(f"{row[n][0] * 1e3:>8.3f} ms" for n in ("kron", "dense", "plain"))
                   + f"{row['kron'][1]:>11.2f}x{row['dense'][1]:>12.2f}x")
     finally:
-        lin.KRON_MAX_MACS = saved
+        lin.KRON_MAX_MACS, lin.KRON_MAX_BASIS = saved
 
 
 class _EscnnMLP(nn.Module):

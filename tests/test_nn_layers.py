@@ -321,6 +321,7 @@ def test_kron_expansion_gives_the_dense_weight_and_gradients(monkeypatch):
     ins = [(reps.standard(g), 3), (reps.regular(g), 2)]
     outs = [(reps.regular(g), 4), (reps.trivial(g), 2)]
     torch.manual_seed(0)
+    monkeypatch.setattr(lin, "KRON_MAX_BASIS", 10**9)
     small = lin.EquivariantLinear(g, ins, outs)
     monkeypatch.setattr(lin, "KRON_MAX_MACS", -1)
     dense = lin.EquivariantLinear(g, ins, outs)
@@ -333,5 +334,9 @@ def test_kron_expansion_gives_the_dense_weight_and_gradients(monkeypatch):
     assert torch.allclose(small.weight, dense.weight, atol=1e-6)
     for a, b in zip(small.parameters(), dense.parameters()):
         assert torch.allclose(a.grad, b.grad, atol=1e-5)
+    monkeypatch.undo()  # the default rule: D1's regular blocks are tiny, D4's are not
+    d1 = Group.dihedral(1)
+    assert lin.EquivariantLinear(d1, (reps.regular(d1), 32), (reps.regular(d1), 32))._plan[0][0][1] == "kron"
+    assert lin.EquivariantLinear(g, (reps.regular(g), 8), (reps.regular(g), 8))._plan[0][0][1] == "dense"
     assert check_equivariance(small, g, reps.direct_sum(*[r for r, m in ins for _ in range(m)]),
                               reps.direct_sum(*[r for r, m in outs for _ in range(m)])) <= 1e-5

@@ -59,10 +59,15 @@ SPECTRAL_MIN_MACS = 2 ** 19
 """Dense multiply-adds per sample (``out_features * in_features``) from which ``"auto"`` considers
 the spectral form: about 724 x 724 features (15 regular channels of a 48-element group)."""
 
-KRON_MAX_MACS = 2 ** 20
+KRON_MAX_MACS = 2 ** 22
 """Largest weight block expanded in one matmul against a Kronecker-expanded basis (see
-``EquivariantLinear._basis_buffers``), in multiply-adds per expansion: the 64- and 128-wide
-regular layers of a 2-element group, the input and output layers of most networks."""
+``EquivariantLinear._basis_buffers``), in multiply-adds per expansion, for blocks of at most
+:data:`KRON_MAX_BASIS` basis entries: up to 128-wide regular layers of a 2-element group."""
+
+KRON_MAX_BASIS = 16
+"""Largest ``k * b_out * b_in`` (basis elements times block size) of a block expanded the Kronecker
+way: tiny blocks (scalars, signs, the regular representation of a 2-element group), whose dense
+expansion is a matmul with an inner dimension of 1 or 2 followed by a transpose-copy."""
 
 
 class Field(NamedTuple):
@@ -349,12 +354,14 @@ class EquivariantLinear(nn.Module):
 
         ``"dense"``: a ``(m_o m_i, k) @ (k, b_o b_i)`` matmul, then a transpose-copy into the
         ``(o a, i b)`` layout (a gather of the nonzeros of permutation-like bases was tried and is
-        slower in a training step: its backward is a scatter-add). ``"kron"``, for blocks of at
-        most :data:`KRON_MAX_MACS`: one ``(m_o, m_i k) @ (m_i k, b_o m_i b_i)`` matmul against
-        ``E[(i, k), (a, i', b)] = delta_{i i'} B[k, a, b]``, which lands in the layout directly.
-        It does ``m_i`` times the arithmetic but two fewer kernels forward and backward, which is
-        what a small layer's step costs (a 64-wide layer of a 2-element group: 0.26 M multiply-
-        adds, a forward and backward ~1.5x faster than the dense form's).
+        slower in a training step: its backward is a scatter-add). ``"kron"``, for tiny blocks
+        (:data:`KRON_MAX_BASIS`) up to :data:`KRON_MAX_MACS`: one ``(m_o, m_i k) @ (m_i k, b_o m_i
+        b_i)`` matmul against ``E[(i, k), (a, i', b)] = delta_{i i'} B[k, a, b]``, which lands in
+        the layout directly. It does ``m_i`` times the arithmetic, in one well-shaped kernel
+        instead of a degenerate one and a copy (forward and backward). Measured
+        (``benchmarks/layers_speed.py``, a training step of a hidden block, one thread): D1 at 64
+        and 128 wide 1.27x / 1.16x plain against the dense form's 1.45x / 1.38x; for D4 and D8
+        blocks (``k b_o b_i`` = 512, 4096) it ties at 64 wide and loses at 128.
         """
         if key not in names:
             prefix = f"basis{len(names)}"
@@ -364,7 +371,7 @@ class EquivariantLinear(nn.Module):
             self.register_buffer(f"{prefix}_rms", rms.float(), persistent=False)
         prefix = names[key]
         k, bo, bi = basis.shape
-        if mo * mi * mi * k * bo * bi > KRON_MAX_MACS:
+        if k * bo * bi > KRON_MAX_BASIS or mo * mi * mi * k * bo * bi > KRON_MAX_MACS:
             return prefix, "dense", prefix
         name = f"{prefix}_kron{mi}"
         if name not in self._buffers:

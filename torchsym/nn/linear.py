@@ -305,6 +305,13 @@ class EquivariantLinear(nn.Module):
         self.register_buffer("_weight_cache", None, persistent=False)
         self.register_buffer("_bias_cache", None, persistent=False)
         self._cache_version: tuple | None = None
+        # the common layer (one in field, one out field, a bias only where one is wanted) skips
+        # the general loops of _expand: (form, expansion buffer, in_size, bias buffer or None)
+        self._single = None
+        if len(self.in_fields) == len(self.out_fields) == 1 and self._plan[0][0] is not None and (
+                (self._bias_plan[0] is not None) == bias):
+            e = self._plan[0][0]
+            self._single = (e[1], e[3], self.in_fields[0].size, self._bias_plan[0][1] if bias else None)
         self._spectral = self._plan_spectral(algorithm)
         self._spectral_cache: tuple | None = None  # (version, weights, bias) in eval mode
         self.algorithm = "spectral" if self._spectral else "dense"
@@ -421,6 +428,11 @@ class EquivariantLinear(nn.Module):
 
     def _expand(self, params: list[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         """``(weight (out, in), bias (out,) or empty)`` from the coefficient tensors."""
+        single = self._single
+        if single is not None:  # one block and its bias: the loops below cost ~10 us a call
+            form, name, in_size, bias_name = single
+            w = self._block(params[0], form, name, in_size)
+            return w, (params[1] @ self._buffers[bias_name]).view(-1) if bias_name else self._anchor.new_zeros(0)
         coeffs, bias_coeffs = params[: len(self.coeffs)], params[len(self.coeffs) :]
         like = coeffs[0] if coeffs else self._anchor
         rows = []

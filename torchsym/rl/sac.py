@@ -215,12 +215,14 @@ class SAC:
         self.critic_opt.step()
 
         a, logp = squashed_sample(mean[n:], log_std[n:], self.scale, self.shift)
-        self.critics.requires_grad_(False)  # the actor's gradient passes through, no weight grads
+        for p in self._critic_params:  # the actor's gradient passes through, no weight grads
+            p.requires_grad_(False)  # (a loop over the list: Module.requires_grad_ walks the tree)
         pi_loss = (alpha * logp - self._q(self.critics, batch.obs, a)).mean()
         self.actor_opt.zero_grad(set_to_none=True)
         pi_loss.backward()
         self.actor_opt.step()
-        self.critics.requires_grad_(True)
+        for p in self._critic_params:
+            p.requires_grad_(True)
 
         alpha_loss = -(self.log_alpha * (logp.detach() + self.target_entropy)).mean()
         self.alpha_opt.zero_grad(set_to_none=True)

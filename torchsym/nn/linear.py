@@ -59,10 +59,12 @@ SPECTRAL_MIN_MACS = 2 ** 19
 """Dense multiply-adds per sample (``out_features * in_features``) from which ``"auto"`` considers
 the spectral form: about 724 x 724 features (15 regular channels of a 48-element group)."""
 
-KRON_MAX_MACS = 2 ** 22
+KRON_MAX_MACS = 2 ** 20
 """Largest weight block expanded in one matmul against a Kronecker-expanded basis (see
 ``EquivariantLinear._basis_buffers``), in multiply-adds per expansion, for blocks of at most
-:data:`KRON_MAX_BASIS` basis entries: up to 128-wide regular layers of a 2-element group."""
+:data:`KRON_MAX_BASIS` basis entries: up to 100-wide regular layers of a 2-element group. (At
+128 wide, 2.1 M, a training step on a batch of 256 is still faster, but an agent's one-sample
+forward pays the whole expansion: CartPole's DQN went from 1.23x to 1.40x plain per step.)"""
 
 KRON_MAX_BASIS = 16
 """Largest ``k * b_out * b_in`` (basis elements times block size) of a block expanded the Kronecker
@@ -368,7 +370,8 @@ class EquivariantLinear(nn.Module):
         instead of a degenerate one and a copy (forward and backward). Measured
         (``benchmarks/layers_speed.py``, a training step of a hidden block, one thread): D1 at 64
         and 128 wide 1.27x / 1.16x plain against the dense form's 1.45x / 1.38x; for D4 and D8
-        blocks (``k b_o b_i`` = 512, 4096) it ties at 64 wide and loses at 128.
+        blocks (``k b_o b_i`` = 512, 4096) it ties at 64 wide and loses at 128. Its arithmetic
+        does not shrink with the batch, hence the cap :data:`KRON_MAX_MACS`.
         """
         if key not in names:
             prefix = f"basis{len(names)}"

@@ -30,8 +30,8 @@ scale, the density and the shape of the buffer (its Sec. IV-B). Here:
    substantially (more than 1.5 times) worse than the identity's. For independent tests
    (``split="random"``) ``sigma`` is binomial. With ``split="blocks"`` the tests of one block come
    from a few trajectories and miss together (a walk into a region no other walk reached misses
-   with all its points), so the binomial error is too narrow, 1.5-4x on FetchPush exploration
-   buffers. There ``sigma`` is the cluster-robust (block) standard error of the identity's miss
+   with all its points), so the binomial error is too narrow (1.4-2.5x on FetchPush exploration
+   buffers). There ``sigma`` is the cluster-robust (block) standard error of the identity's miss
    rate, times sqrt 2: under the null hypothesis a symmetry maps a held-out block to where a fresh
    block would lie, so the candidate's miss rate has the identity's sampling variance, and the
    difference of the two at most twice that (they are positively correlated). The ratio of the

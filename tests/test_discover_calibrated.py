@@ -190,6 +190,9 @@ def test_trajectory_buffers_widen_the_decision_margin_by_their_design_effect():
     assert blocks["threshold"] < plain
     report = torchsym.discover(pts, seed=0, split="blocks")
     assert report.group.name == "O(2)"  # the disc, still
+    fixed = torchsym.discover(pts, seed=0, split="blocks", epsilon=0.05).params  # a fixed radius too
+    assert fixed["design_effect"] > 1.5 and fixed["threshold"] == pytest.approx(
+        decision_threshold(fixed["baseline"], fixed["num_tests"], deff=fixed["design_effect"]))
     assert f"in blocks (design effect {blocks['design_effect']:.2g})" in str(report)
 
 

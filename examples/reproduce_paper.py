@@ -1,6 +1,6 @@
 """Reproduce the paper's Sec. IV-B and write the comparison table into the README.
 
-    .venv/bin/python examples/reproduce_paper.py [--quick] [--readme README.md] [--seeds 3] [--envs IDS]
+    .venv/bin/python examples/reproduce_paper.py [--quick] [--readme PATH] [--seeds 3] [--envs IDS]
 
 For every setting the paper reports, collect the end-effector buffer with the exploration actor,
 run torchsym's paper mode with the paper's parameters, and the calibrated mode (no parameter;
@@ -91,12 +91,20 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="tenfold smaller buffers (a smoke test)")
     ap.add_argument("--seeds", type=int, default=3, help="seeds for the calibrated column (default 3)")
     ap.add_argument("--envs", default=None, help="comma-separated env ids to keep (default: all)")
-    ap.add_argument("--readme", default=str(Path(__file__).resolve().parents[1] / "README.md"),
-                    help="README to write the table into")
+    ap.add_argument("--readme", default=None,
+                    help="README to write the table into (default: the repository's README.md, "
+                         "for a full run only: with --envs or --quick the table is only printed "
+                         "unless --readme is given)")
     args = ap.parse_args(argv)
     rows = run(args.quick, args.seeds, set(args.envs.split(",")) if args.envs else None)
-    write_table(Path(args.readme), rows)
-    print(f"table written into {args.readme}")
+    readme = args.readme
+    if readme is None:
+        if args.envs or args.quick:  # a partial table must not replace the README's full one
+            print("a partial table (--envs or --quick): not written; pass --readme PATH to write it")
+            return 0
+        readme = str(Path(__file__).resolve().parents[1] / "README.md")
+    write_table(Path(readme), rows)
+    print(f"table written into {readme}")
     return 0
 
 

@@ -31,3 +31,12 @@ def test_the_real_readme_has_the_markers():
     mod = _script()
     text = (ROOT / "README.md").read_text()
     assert mod.START in text and mod.END in text
+
+
+def test_a_partial_run_leaves_the_readme_alone(capsys):
+    mod = _script()
+    before = (ROOT / "README.md").read_bytes()
+    assert mod.main(["--quick", "--seeds", "1", "--envs", "InvertedPendulum-v5"]) == 0
+    assert (ROOT / "README.md").read_bytes() == before
+    out = capsys.readouterr().out
+    assert "| InvertedPendulum-v5 |" in out and "not written" in out

@@ -164,11 +164,21 @@ def test_reacher_points_are_the_fingertip_in_its_annulus():
 
 def test_fetch_points_are_the_gripper_relative_to_its_reset_position():
     pytest.importorskip("gymnasium_robotics")
-    pts = collect("FetchPush-v4", 120, oversample=1, progress=False)
+    pts = collect("FetchPush-v4", 120, oversample=1, progress=False, env_kwargs={"max_episode_steps": 50})
     assert pts.shape == (120, 3)
     assert torch.equal(pts[0], torch.zeros(3, dtype=pts.dtype))
     assert torch.equal(pts[51], torch.zeros(3, dtype=pts.dtype))  # the second reset (50 steps)
     assert float(pts.abs().max()) < 1.0 and float(pts[1:51].norm(dim=1).max()) > 0.01
+
+
+def test_fetch_explores_in_200_step_episodes_by_default():
+    pytest.importorskip("gymnasium_robotics")
+    from torchsym.envs.explore import EXPLORATION_DEFAULTS
+
+    assert EXPLORATION_DEFAULTS["FetchPush-v4"]["env_kwargs"] == {"max_episode_steps": 200}
+    pts = collect("FetchPush-v4", 260, oversample=1, progress=False)
+    zero = torch.zeros(3, dtype=pts.dtype)
+    assert torch.equal(pts[201], zero) and not torch.equal(pts[51], zero)  # one reset, after 200
 
 
 def test_unknown_env_id_lists_the_registered_ones():

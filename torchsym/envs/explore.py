@@ -18,7 +18,21 @@ import torch
 from .buffer import coverage_subsample
 from .effectors import _as_effector, get_effector
 
-__all__ = ["ExplorationActor", "collect", "make_env", "wrap_effector"]
+__all__ = ["EXPLORATION_DEFAULTS", "ExplorationActor", "collect", "make_env", "wrap_effector"]
+
+OVERSAMPLE = 3.0  # raw points gathered per kept point, unless the env's defaults say otherwise
+
+EXPLORATION_DEFAULTS: dict[str, dict] = {
+    # FetchPush's own 50-step episodes fill a blob around the reset pose that is nearly round:
+    # its front/back asymmetry (the arm reaches ~0.1 m farther toward -x) is about what the
+    # calibrated test resolves, and the group found changed with the seed (Cinfv, Cinf, C2v, Cs).
+    # 200-step walks reach the arm's limits; 12x oversampling keeps as many walks in the raw
+    # stream as 50-step episodes at 3x. Then the calibrated mode finds the left/right mirror y -> -y
+    # (Cs, as on the kinematic buffer of the whole workspace) on seeds 0-9, for 4x the steps.
+    "FetchPush-v4": {"oversample": 12.0, "env_kwargs": {"max_episode_steps": 200}},
+}
+"""Per-env exploration settings that :func:`collect` uses where its caller gives none:
+``oversample`` and ``env_kwargs`` (merged under the caller's own ``env_kwargs``)."""
 
 _EXTRA_HINT = "install the environment extra: pip install 'torchsym[envs]'"
 
@@ -166,7 +180,7 @@ def _check_args(env_id, buffer_size, steps, seed, num_envs, max_steps, oversampl
 
 
 def collect(env_id: str, buffer_size: int, *, steps: int = 5, seed: int = 0, num_envs: int = 1,
-            progress: bool = True, max_steps: int | None = None, oversample: float = 3.0,
+            progress: bool = True, max_steps: int | None = None, oversample: float | None = None,
             effector=None, env_kwargs: dict | None = None) -> torch.Tensor:
     """Run the exploration actor on ``env_id`` and return a buffer of end-effector points.
 
@@ -192,10 +206,12 @@ def collect(env_id: str, buffer_size: int, *, steps: int = 5, seed: int = 0, num
         progress: show a tqdm bar over the raw points.
         max_steps: stop after this many env steps (summed over sub-envs) even if fewer raw
             points were gathered (a warning says so).
-        oversample: raw points gathered per kept point (>= 1; 1 keeps the raw stream).
+        oversample: raw points gathered per kept point (>= 1; 1 keeps the raw stream). ``None``:
+            the env's entry in :data:`EXPLORATION_DEFAULTS`, else 3.
         effector: override the registered effector (an object or function, as for
             :func:`~torchsym.envs.register_effector`).
-        env_kwargs: passed to ``gymnasium.make``.
+        env_kwargs: passed to ``gymnasium.make``, over the env's defaults in
+            :data:`EXPLORATION_DEFAULTS` (FetchPush-v4: ``max_episode_steps=200``).
 
     Returns:
         ``(N, d)`` float64 tensor, ``N = buffer_size`` unless ``max_steps`` cut the run short.
@@ -204,10 +220,13 @@ def collect(env_id: str, buffer_size: int, *, steps: int = 5, seed: int = 0, num
         ValueError: unknown env id (lists the registered ones) or bad arguments.
         TypeError: the env's action space is not a Box.
     """
+    defaults = EXPLORATION_DEFAULTS.get(env_id, {}) if isinstance(env_id, str) else {}
+    if oversample is None:
+        oversample = defaults.get("oversample", OVERSAMPLE)
     _check_args(env_id, buffer_size, steps, seed, num_envs, max_steps, oversample)
     eff = get_effector(env_id) if effector is None else copy.deepcopy(_as_effector(effector))
     raw_target = int(math.ceil(oversample * buffer_size))
-    env_kwargs = dict(env_kwargs or {})
+    env_kwargs = {**defaults.get("env_kwargs", {}), **(env_kwargs or {})}
     if num_envs == 1:
         raw, ran = _collect_single(env_id, eff, raw_target, steps, seed, progress, max_steps,
                                    env_kwargs)

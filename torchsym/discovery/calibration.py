@@ -190,10 +190,12 @@ def calibrate(points: torch.Tensor, *, num_tests: int | None, generator: torch.G
     s_even = float(torch.quantile(even, COVERAGE))
     s_odd = float(torch.quantile(odd, COVERAGE))
     scale = max(0.5 * (s_even + s_odd), 1e-9)
-    baseline = 0.5 * (float((odd <= s_even).double().mean()) + float((even <= s_odd).double().mean()))
+    # the identity's misses, each test judged by the quantile of the other parity: their rate is
+    # the baseline, their clustering over blocks the design effect
+    miss_even, miss_odd = even > s_odd, odd > s_even
+    baseline = 1.0 - 0.5 * (float(miss_odd.double().mean()) + float(miss_even.double().mean()))
+    miss = torch.empty(q.numel(), dtype=torch.bool, device=q.device)
+    miss[::2], miss[1::2] = miss_even, miss_odd[: q.numel() // 2]
     folds = [Fold(ref, tests, rho * scale, blk) for (ref, tests, rho, _), blk in zip(raw, test_blocks)]
-    # the identity's misses, each test judged by the quantile of the other parity (as the baseline)
-    parity = torch.arange(q.numel(), device=q.device) % 2
-    miss = torch.where(parity == 0, q > s_odd, q > s_even)
     deff = _design_effect(miss.cpu(), folds)
     return Calibration(folds, scale, baseline, decision_threshold(baseline, q.numel(), deff=deff), split, deff)

@@ -35,3 +35,29 @@ def test_points_on_the_axis_are_hits_at_every_angle():
     buf = torch.tensor([[0.0, 0.0], [1.0, 0.0]], dtype=torch.float64)
     tests = torch.tensor([[0.0, 0.0]], dtype=torch.float64)
     assert bool(sweep_hits(tests, buf, None, 0.1, 62, 0.05).all())
+
+
+@pytest.mark.parametrize("per_point", [False, True], ids=["fixed-eps", "per-point-radius"])
+@pytest.mark.parametrize("axis", [None, (0.0, 0.0, 1.0), (1.0, 2.0, 3.0)], ids=["2d", "z", "oblique"])
+@pytest.mark.parametrize("share", [0.02, 0.3, 0.9])
+def test_windowed_sweep_equals_the_full_sweep_where_asked(axis, per_point, share):
+    # `need` restricts the pairs to those whose arc can reach a wanted angle: the answer at the
+    # wanted angles must not change, whatever the pattern (sparse, dense, wrapping past angle 0)
+    g = torch.Generator().manual_seed(1)
+    d = 2 if axis is None else 3
+    buf = torch.rand(2000, d, generator=g, dtype=torch.float64) * 2 - 1
+    tests = buf[torch.randint(2000, (200,), generator=g)] + 0.01
+    tests[0] = 0.0  # on the axis: every angle is the same point
+    tests[1, :2] = 0.02  # near the axis: arcs wider than half the circle
+    radius = torch.rand(2000, generator=g, dtype=torch.float64) * 0.08 + 0.02 if per_point else 0.07
+    inc = 0.034
+    count = math.ceil(2 * math.pi / inc)
+    ax = None if axis is None else torch.tensor(axis, dtype=torch.float64) / torch.tensor(axis).norm()
+    need = torch.rand(200, count, generator=g) < share
+    need[2] = False
+    need[3] = True
+    need[4, :3] = need[4, -3:] = True  # one run across angle 0
+    full = sweep_hits(tests, buf, ax, inc, count, radius)
+    part = sweep_hits(tests, buf, ax, inc, count, radius, need=need)
+    assert torch.equal(part, full & need)
+    assert 0.02 < float(full[need].double().mean()) < 0.98  # hits and misses among the wanted

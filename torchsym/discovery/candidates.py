@@ -67,24 +67,25 @@ class Family:
     def describe(self, thetas: torch.Tensor) -> list[dict]:
         """Kind, unit axis/normal and angle of each member, in the report's vocabulary."""
         thetas = thetas.to(self.pre.dtype)
+        values = thetas.tolist()  # plain floats: iterating a tensor makes one tensor per entry
         out = []
         if self.kind == "rotation":
             ax = None if self.axis is None else self.axis.tolist()
-            return [{"kind": "rotation", "axis": ax, "angle": float(t)} for t in thetas]
+            return [{"kind": "rotation", "axis": ax, "angle": t} for t in values]
         if self.kind == "reflection":  # 2-D mirror line at theta / 2
-            for t in thetas:
-                psi = float(t) / 2
+            for t in values:
+                psi = t / 2
                 out.append({"kind": "reflection", "axis": [-math.sin(psi), math.cos(psi)], "angle": psi})
             return out
         if self.kind == "rotoreflection":
-            return [{"kind": "rotoreflection", "axis": self.axis.tolist(), "angle": float(t)} for t in thetas]
+            return [{"kind": "rotoreflection", "axis": self.axis.tolist(), "angle": t} for t in values]
         # mirror / flip: a direction that turns with theta / 2 about the axis
         base = self.aux if self.kind == "mirror" else torch.linalg.cross(self.axis, self.aux)
         dirs = rotation_3d(self.axis.expand(thetas.shape[0], 3), thetas / 2) @ base
         kind = "reflection" if self.kind == "mirror" else "rotation"
-        for t, v in zip(thetas, dirs):
-            angle = float(t) / 2 if kind == "reflection" else math.pi
-            out.append({"kind": kind, "axis": v.tolist(), "angle": angle})
+        for t, v in zip(values, dirs.tolist()):
+            angle = t / 2 if kind == "reflection" else math.pi
+            out.append({"kind": kind, "axis": v, "angle": angle})
         return out
 
 

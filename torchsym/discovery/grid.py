@@ -1,10 +1,18 @@
-"""Exact "is there a buffer point within epsilon?" for many queries, through a uniform grid.
+"""Exact "is there a buffer point within epsilon?" for many queries, through uniform grids.
 
-The cell side is ``epsilon / sqrt(d)``, so a query whose cell holds a buffer point is a hit at
-once; a query with no occupied cell among its ``5^d`` neighbours is a miss at once; only the
-others (near the buffer's boundary) are checked point by point, against the points of their
-neighbouring cells. On a dense buffer almost every query is settled by one lookup, so the cost
-grows with the number of queries, not with the buffer size.
+A *fine* grid (cell side ``epsilon / (2 sqrt(d))``) settles almost every query with one lookup:
+from the occupied cells, two separable min-plus passes (a distance transform on the cell
+lattice) mark
+
+* the cells every point of which lies within ``epsilon`` of every point of some occupied cell —
+  a query there is a **sure hit**;
+* the cells with no occupied cell within ``epsilon`` at all — a query there is a **sure miss**;
+
+and only the queries in between, a thin band about ``epsilon`` from the buffer's boundary (about
+7 % of them on a dense buffer), are checked point by point. For that the buffer is also sorted
+into *columns* (cells of side ``epsilon`` in the first ``d - 1`` coordinates, sorted by the last
+one inside each): a query reads, in each of its ``3^(d-1)`` neighbouring columns, only the slab
+of the last coordinate that the ``epsilon``-ball reaches there — one bisection per column.
 """
 
 from __future__ import annotations
@@ -13,95 +21,144 @@ import math
 
 import torch
 
-__all__ = ["BallGrid"]
+__all__ = ["BallGrid", "MISS", "MAYBE", "HIT"]
 
-_MAX_CELLS = 1 << 24
+MISS, MAYBE, HIT = 0, 1, 2
+"""The states :meth:`BallGrid.classify` returns."""
+
+_MAX_CELLS = {2: 1 << 22, 1: 1 << 24}  # lookup cells, by resolution
 _PAIR_BUDGET = 1 << 22
+
+
+def _lattice_min(f: torch.Tensor, weights: dict[int, float]) -> torch.Tensor:
+    """``min_o f[x + o] + sum_i w(o_i)`` over offsets ``|o_i| <= max(weights)``: one pass per axis."""
+    for dim in range(f.dim()):
+        n = f.shape[dim]
+        out = f.clone()
+        for k, w in weights.items():
+            if k == 0 or abs(k) >= n:
+                continue
+            src = f.narrow(dim, max(k, 0), n - abs(k)) + w
+            dst = out.narrow(dim, max(-k, 0), n - abs(k))
+            torch.minimum(dst, src, out=dst)
+        f = out
+    return f
 
 
 class BallGrid:
     """Index of ``buffer`` for membership within a fixed ``epsilon``.
 
-    Raises ``ValueError`` when the grid would be too large (epsilon tiny next to the buffer's
-    extent); callers then fall back to a direct scan.
+    Raises ``ValueError`` when even the coarsest lookup grid would be too large (epsilon tiny
+    next to the buffer's extent); callers then fall back to a direct scan.
     """
 
     def __init__(self, buffer: torch.Tensor, epsilon: float):
         self.eps = float(epsilon)
         self.buffer = buffer
-        d = buffer.shape[1]
-        self.dim = d
-        self.h = self.eps / math.sqrt(d) * (1 - 1e-7)
-        pad = 4  # queries up to 2 cells (> epsilon) outside the buffer's box still see their neighbours
-        self.origin = buffer.min(dim=0).values - pad * self.h
-        shape = torch.floor((buffer.max(dim=0).values - self.origin) / self.h).long() + pad + 1
-        if int(torch.prod(shape.double())) > _MAX_CELLS:
+        self.dim = d = buffer.shape[1]
+        lo, hi = buffer.min(dim=0).values, buffer.max(dim=0).values
+        self._lookup(buffer, lo, hi)
+        self._columns(buffer, lo, hi)
+
+    def _lookup(self, buffer, lo, hi):
+        d = self.dim
+        for m in (2, 1):  # cells of side epsilon / (m sqrt d); m = 1 where 2 would be too many
+            h = self.eps / (m * math.sqrt(d)) * (1 - 1e-7)
+            reach = m * d + 1  # > epsilon / h + 1: no offset beyond it matters
+            origin = lo - (reach + 1) * h
+            shape = torch.floor((hi - origin) / h).long() + reach + 2
+            if int(torch.prod(shape.double())) <= _MAX_CELLS[m]:
+                break
+        else:
             raise ValueError("grid too fine for this epsilon")
-        self.shape = shape
+        coords = torch.floor((buffer - origin) / h).long()
+        occ = torch.full(shape.tolist(), math.inf, dtype=torch.float32, device=buffer.device)
+        occ[tuple(coords.T)] = 0.0
+        # offsets o in units of h: every point of cell c is within epsilon of every point of c + o
+        # iff sum_i (|o_i| + 1)^2 <= (eps / h)^2; some point is iff sum_i max(|o_i| - 1, 0)^2 <= it
+        bound = (self.eps / h) ** 2
+        span = range(-reach, reach + 1)
+        sure = _lattice_min(occ, {k: float((abs(k) + 1) ** 2) for k in span if (abs(k) + 1) ** 2 <= bound}) <= bound
+        near = _lattice_min(occ, {k: float(max(abs(k) - 1, 0) ** 2) for k in span
+                                  if max(abs(k) - 1, 0) ** 2 <= bound}) <= bound
+        self.state = torch.where(sure, HIT, torch.where(near, MAYBE, MISS)).to(torch.uint8).reshape(-1)
+        self.h, self.origin, self.shape = h, origin, shape
         self.strides = torch.tensor([int(torch.prod(shape[i + 1 :])) for i in range(d)], device=buffer.device)
-        cell = self._cells(buffer)
-        order = torch.argsort(cell)
+
+    def _columns(self, buffer, lo, hi):
+        d = self.dim
+        self.col_origin = lo[: d - 1] - 2 * self.eps
+        self.col_shape = torch.floor((hi[: d - 1] - self.col_origin) / self.eps).long() + 3
+        self.col_strides = torch.tensor([int(torch.prod(self.col_shape[i + 1 :])) for i in range(d - 1)],
+                                        device=buffer.device)
+        self.z_lo = float(lo[-1]) - 2 * self.eps
+        self.z_span = float(hi[-1] - lo[-1]) + 4 * self.eps + 1.0
+        col = self._column(buffer)
+        key = col.double() * self.z_span + (buffer[:, -1].double() - self.z_lo)
+        self.keys, order = torch.sort(key)
         self.sorted_points = buffer[order]
-        sorted_cells = cell[order]
-        n_cells = int(torch.prod(shape))
-        counts = torch.bincount(sorted_cells, minlength=n_cells)
-        self.starts = torch.cumsum(counts, 0) - counts
-        self.counts = counts
-        occ = (counts > 0).float().reshape(1, 1, *shape.tolist())
-        pool = torch.nn.functional.max_pool3d if d == 3 else torch.nn.functional.max_pool2d
-        self.near = pool(occ, kernel_size=5, stride=1, padding=2).reshape(-1) > 0
-        self.occupied = counts > 0
+        offs = torch.stack(torch.meshgrid(*[torch.arange(-1, 2, device=buffer.device)] * (d - 1), indexing="ij"),
+                           -1).reshape(-1, d - 1)
+        self.col_offsets = offs
 
-    def _coords(self, pts: torch.Tensor) -> torch.Tensor:
-        return torch.floor((pts - self.origin) / self.h).long()
+    def _column(self, pts: torch.Tensor) -> torch.Tensor:
+        coords = torch.floor((pts[..., : self.dim - 1] - self.col_origin) / self.eps).long()
+        return (coords * self.col_strides).sum(-1)
 
-    def _cells(self, pts: torch.Tensor) -> torch.Tensor:
-        return (self._coords(pts) * self.strides).sum(-1)
+    def classify(self, queries: torch.Tensor) -> torch.Tensor:
+        """``(..., d) -> (...)`` uint8: :data:`HIT`, :data:`MISS`, or :data:`MAYBE` (check exactly)."""
+        coords = ((queries.to(self.buffer.dtype) - self.origin) / self.h).floor_()
+        inside = ((coords >= 0) & (coords < self.shape.to(coords.dtype))).all(dim=-1)
+        cell = coords @ self.strides.to(coords.dtype)  # exact: fewer than 2^24 cells
+        return torch.where(inside, self.state[cell.long().clamp_(0, self.state.numel() - 1)], MISS)
 
     def hits(self, queries: torch.Tensor) -> torch.Tensor:
         """``(..., d) -> (...)`` bool: some buffer point within epsilon of the query."""
         shape = queries.shape[:-1]
         q = queries.reshape(-1, self.dim).to(self.buffer.dtype)
-        coords = self._coords(q)
-        inside = ((coords >= 2) & (coords < self.shape - 2)).all(dim=1)
-        cell = (coords.clamp(min=0) * self.strides).sum(-1).clamp(max=self.occupied.numel() - 1)
-        out = torch.zeros(q.shape[0], dtype=torch.bool, device=q.device)
-        sure = inside & self.occupied[cell]
-        out |= sure
-        todo = (inside & ~sure & self.near[cell]).nonzero().flatten()
+        state = self.classify(q)
+        out = state == HIT
+        todo = (state == MAYBE).nonzero().flatten()
         if todo.numel():
-            out[todo] = self._exact(q[todo], coords[todo])
+            out[todo] = self.exact(q[todo])
         return out.reshape(shape)
 
-    def _exact(self, q: torch.Tensor, coords: torch.Tensor) -> torch.Tensor:
-        d = self.dim
-        # rows of 5 consecutive cells along the last axis: 5^(d-1) contiguous ranges per query
-        offs = torch.stack(torch.meshgrid(*[torch.arange(-2, 3, device=q.device)] * (d - 1), indexing="ij"),
-                           -1).reshape(-1, d - 1)
-        first = coords[:, None, :].repeat(1, offs.shape[0], 1)
-        first[..., : d - 1] += offs
-        first[..., d - 1] -= 2
-        start_cell = (first * self.strides).sum(-1)
-        lo = self.starts[start_cell]
-        hi = self.starts[start_cell + 4] + self.counts[start_cell + 4]
-        lengths = (hi - lo).reshape(-1)
-        owner = torch.arange(q.shape[0], device=q.device).repeat_interleave(offs.shape[0])
-        lo = lo.reshape(-1)
+    def exact(self, q: torch.Tensor) -> torch.Tensor:
+        """``(M, d) -> (M,)`` bool, point by point: in each neighbouring column, the slab of the
+        last coordinate within reach of the epsilon-ball (valid for any query)."""
+        d, eps = self.dim, self.eps
+        lat = q[:, : d - 1]
+        own = torch.floor((lat - self.col_origin) / eps).long()
+        cols = own[:, None, :] + self.col_offsets  # (M, 3^(d-1), d-1)
+        valid = ((cols >= 0) & (cols < self.col_shape)).all(-1)
+        # lateral distance from the query to each column's box, and the slab it leaves
+        box_lo = self.col_origin + cols.to(q.dtype) * eps
+        gap = (box_lo - lat[:, None]).clamp_min(0) + (lat[:, None] - box_lo - eps).clamp_min(0)
+        rest = eps * eps - (gap * gap).sum(-1)
+        valid &= rest >= 0
+        half = rest.clamp_min(0).sqrt()
+        base = (cols * self.col_strides).sum(-1).double() * self.z_span
+        z = q[:, -1:].double() - self.z_lo
+        z_min = (z - half.double() - 1e-9).clamp(0, self.z_span)  # a slab outside the buffer's
+        z_max = (z + half.double() + 1e-9).clamp(0, self.z_span)  # range reads no other column
+        lo = torch.searchsorted(self.keys, (base + z_min).reshape(-1), side="left")
+        hi = torch.searchsorted(self.keys, (base + z_max).reshape(-1), side="right")
+        lengths = torch.where(valid.reshape(-1), hi - lo, 0)
+        owner = torch.arange(q.shape[0], device=q.device).repeat_interleave(cols.shape[1])
         result = torch.zeros(q.shape[0], dtype=torch.bool, device=q.device)
         cum = torch.cumsum(lengths, 0).cpu()
         start, n = 0, lengths.shape[0]
-        eps2 = self.eps**2
+        eps2 = eps**2
         while start < n:
-            base = int(cum[start - 1]) if start > 0 else 0
-            stop = int(torch.searchsorted(cum, torch.tensor(base + _PAIR_BUDGET, dtype=cum.dtype), side="right"))
+            base_n = int(cum[start - 1]) if start > 0 else 0
+            stop = int(torch.searchsorted(cum, torch.tensor(base_n + _PAIR_BUDGET, dtype=cum.dtype), side="right"))
             stop = min(max(stop, start + 1), n)
             ln = lengths[start:stop]
             total = int(ln.sum())
             if total:
                 qi = owner[start:stop].repeat_interleave(ln)
-                offsets = torch.cumsum(ln, 0) - ln
-                bi = lo[start:stop].repeat_interleave(ln) + torch.arange(total, device=q.device) \
-                    - torch.repeat_interleave(offsets, ln)
+                bi = torch.repeat_interleave(lo[start:stop] - (torch.cumsum(ln, 0) - ln), ln) \
+                    + torch.arange(total, device=q.device)
                 close = ((q[qi] - self.sorted_points[bi]) ** 2).sum(-1) <= eps2
                 result.index_fill_(0, qi[close], True)
             start = stop

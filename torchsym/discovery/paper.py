@@ -12,7 +12,7 @@ from .candidates import Family, grid_count
 from .grid import BallGrid
 from .membership import scaled_nn_distance
 from .report import SymmetryReport
-from .scoring import describe_elements, fixed_family, point_sample, representatives, sweep_family
+from .scoring import describe_elements, fixed_family, grid_family, point_sample, representatives, sweep_family
 
 __all__ = ["PAPER_DEFAULTS", "paper_discover"]
 
@@ -34,20 +34,25 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
 
     eye = torch.eye(d, dtype=torch.float64, device=pts.device)
     axes = [None] if d == 2 else [eye[i] for i in range(3)]
-    results = []
-    for axis in axes:
-        label = "" if axis is None else " about " + "xyz"[int(axis.argmax())]
-        fam = Family("rotation" + label, "rotation", axis, eye)
-        results.append((fam, sweep_family(fam, [(draw(), pts, eps)], inc, count)))
-    # reflections over each coordinate axis (2-D) / plane (3-D): negate one coordinate
-    flips = torch.stack([torch.diag(torch.where(torch.arange(d) == i, -1.0, 1.0)) for i in range(d)]).double()
     buf = pts.to(dtype)
     try:
         grid = BallGrid(buf, eps)
         within = grid.hits
     except ValueError:  # epsilon tiny next to the buffer's extent: scan directly
+        grid = None
+
         def within(q):
             return scaled_nn_distance(q, buf, eps) <= 1
+    results = []
+    for axis in axes:
+        label = "" if axis is None else " about " + "xyz"[int(axis.argmax())]
+        fam = Family("rotation" + label, "rotation", axis, eye)
+        if grid is None:
+            results.append((fam, sweep_family(fam, [(draw(), pts, eps)], inc, count)))
+        else:
+            results.append((fam, grid_family(fam, draw().to(dtype), buf, grid, inc, count)))
+    # reflections over each coordinate axis (2-D) / plane (3-D): negate one coordinate
+    flips = torch.stack([torch.diag(torch.where(torch.arange(d) == i, -1.0, 1.0)) for i in range(d)]).double()
     tests = torch.stack([draw() for _ in range(d)])  # fresh draws per candidate, (d, T, d)
     moved = torch.einsum("kij,ktj->kti", flips.to(dtype).to(pts.device), tests.to(dtype))
     conf = within(moved).double().mean(dim=1)

@@ -10,10 +10,11 @@ from ..groups import Group
 from ..transforms import describe_matrix
 from .bands import band_centres
 from .candidates import Family
+from .grid import HIT, MAYBE
 from .report import FamilyResult
 from .sweep import sweep_hits
 
-__all__ = ["sweep_family", "fixed_family", "representatives", "describe_elements", "point_sample"]
+__all__ = ["sweep_family", "grid_family", "family_result", "fixed_family", "representatives", "describe_elements", "point_sample"]
 
 _SAMPLE = 2000  # buffer points a report keeps for its figures
 
@@ -29,6 +30,25 @@ def sweep_family(fam: Family, folds, increment, count) -> FamilyResult:
     """Score a family; ``folds`` is a list of ``(tests, buffer, radius)``, the hits pooled."""
     hits = torch.cat([sweep_hits(tests @ fam.pre.to(tests.dtype).T, buffer, fam.axis, increment, count, radius)
                       for tests, buffer, radius in folds])
+    return family_result(fam, hits, increment, count)
+
+
+def grid_family(fam: Family, tests, buffer, grid, increment, count) -> FamilyResult:
+    """Score a family at one fixed epsilon: the grid settles most (test, angle) entries, the
+    windowed sweep the rest (``grid`` a :class:`~.grid.BallGrid` of ``buffer``)."""
+    params = torch.arange(count, dtype=torch.float64, device=fam.pre.device) * increment
+    pre = tests @ fam.pre.to(tests.dtype).T
+    moved = torch.einsum("kij,tj->tki", fam.rotations(params).to(tests.dtype), pre)
+    state = grid.classify(moved)
+    need = state == MAYBE
+    hits = state == HIT
+    if bool(need.any()):
+        hits |= sweep_hits(pre, buffer, fam.axis, increment, count, grid.eps, need=need)
+    return family_result(fam, hits, increment, count)
+
+
+def family_result(fam: Family, hits: torch.Tensor, increment, count) -> FamilyResult:
+    """``(T, count)`` hits of a family's grid angles -> its :class:`FamilyResult`."""
     params = torch.arange(count, dtype=torch.float64) * increment
     conf = hits.double().mean(dim=0).cpu()
     mats = fam.matrices(params.to(fam.pre.device)).cpu()

@@ -55,6 +55,7 @@ def sweep_hits(
     increment: float,
     count: int,
     radius,
+    need: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Which test points land within the radius of a buffer point, at every grid angle.
 
@@ -66,10 +67,14 @@ def sweep_hits(
             in ``[0, 2*pi)``.
         count: number of grid angles.
         radius: a positive float, or an ``(N,)`` tensor of per-buffer-point radii.
+        need: optional ``(T, count)`` bool: only these (test, angle) entries are wanted (the
+            others are ``False`` in the result). Only the pairs whose arc can reach a wanted
+            angle are formed: with a grid lookup settling most entries first
+            (:meth:`~torchsym.discovery.grid.BallGrid.classify`) this is a small share.
 
     Returns:
         ``(T, count)`` bool tensor: ``hits[i, k]`` iff ``R(k * increment) tests[i]`` is within
-        ``radius`` of some buffer point.
+        ``radius`` of some buffer point (and, with ``need``, ``need[i, k]``).
     """
     device = tests.device
     work = torch.float64 if tests.dtype == torch.float64 else torch.float32
@@ -81,34 +86,144 @@ def sweep_hits(
     rad = radius.to(device=device, dtype=work) if per_point else None
     eps_max = float(rad.max()) if per_point else float(radius)
 
-    ra, pa, za = _cylindrical(tests, axis)
-    rb, pb, zb = _cylindrical(buffer, axis)
-    # candidates for a test: |r_b - r_a| <= eps and (3-D) z_b within eps of z_a. The buffer is
-    # sorted by (z bin, r) with bins of eps / 2, so the candidates of each of the five nearest
-    # z bins form one contiguous range, found by bisection.
-    if axis is None:
+    a = _cylindrical(tests, axis)
+    b = _cylindrical(buffer, axis)
+    if need is None:
+        order, lo, hi, owner = _all_segments(a, b, eps_max, axis is None)
+    else:
+        order, lo, hi, owner = _windowed_segments(a, b, eps_max, axis is None, need.to(device), increment, count)
+    b = torch.stack(b)[:, order]
+    if per_point:
+        rad = rad[order]
+    hits = _accumulate(torch.stack(a), b, rad, eps_max, lo, hi, owner, increment, count)
+    return hits if need is None else hits & need
+
+
+def _all_segments(a, b, eps_max, planar):
+    """Every candidate pair: ``|r_b - r_a| <= eps`` and (3-D) ``z_b`` within about ``eps`` of ``z_a``.
+
+    The buffer is sorted by (z bin, r) with bins of ``eps / 2``, so the candidates of each of the
+    five nearest z bins form one contiguous range, found by bisection.
+    """
+    (ra, _, za), (rb, _, zb) = a, b
+    if planar:
         key_b = rb
         seg_lo_key, seg_hi_key = (ra - eps_max)[:, None], (ra + eps_max)[:, None]
     else:
         bin_w = eps_max / 2
         span = float(rb.max()) + 4 * eps_max + 1.0  # r range per bin, with room either side
-        zbin_b = torch.floor(zb / bin_w)
-        key_b = zbin_b * span + rb
-        offsets = torch.arange(-2, 3, device=device, dtype=work)
+        key_b = torch.floor(zb / bin_w) * span + rb
+        offsets = torch.arange(-2, 3, device=ra.device, dtype=ra.dtype)
         zbin_a = torch.floor(za / bin_w)[:, None] + offsets
         seg_lo_key = zbin_a * span + (ra - eps_max)[:, None]
         seg_hi_key = zbin_a * span + (ra + eps_max)[:, None]
     key_b, order = torch.sort(key_b)
-    rb, pb, zb = rb[order], pb[order], zb[order]
-    if per_point:
-        rad = rad[order]
-    n_tests = tests.shape[0]
-    n_seg = seg_lo_key.shape[1]
     lo = torch.searchsorted(key_b, seg_lo_key.reshape(-1).contiguous(), side="left")
     hi = torch.searchsorted(key_b, seg_hi_key.reshape(-1).contiguous(), side="right")
-    lengths = (hi - lo).clamp_min(0)
-    owner = torch.arange(n_tests, device=device).repeat_interleave(n_seg)
+    owner = torch.arange(ra.shape[0], device=ra.device).repeat_interleave(seg_lo_key.shape[1])
+    return order, lo, hi, owner
 
+
+def _windowed_segments(a, b, eps_max, planar, need, increment, count):
+    """The candidate pairs whose arc can reach an angle ``need`` asks for.
+
+    The buffer is sorted by (z bin, r bin, azimuth), bins of ``eps / 2``. A pair's arc is
+    centred at ``phi_b - phi_a`` with half-width at most ``alpha_t = 2 asin(eps / (2 sqrt(r_a
+    (r_a - eps))))`` (from ``|R a - b|^2 >= 4 r_a r_b sin^2(d / 2)`` and ``r_b >= r_a - eps``), so
+    for a run of wanted angles ``[k1, k2]`` only the buffer points with azimuth in
+    ``phi_a + [k1 inc - alpha_t, k2 inc + alpha_t]`` matter: one contiguous range per (z, r) cell.
+    Runs closer than ``2 alpha_t`` are merged (by dilating ``need`` by ``alpha_t``), so no pair is
+    formed twice.
+    """
+    (ra, pa, za), (rb, pb, zb) = a, b
+    device, n_tests = ra.device, ra.shape[0]
+    two_pi = 2 * math.pi
+    bin_w = eps_max / 2
+    zbin_b, rbin_b = torch.floor(zb / bin_w), torch.floor(rb / bin_w)
+    z0 = float(zbin_b.min()) - 3
+    n_r = float(rbin_b.max()) + 4
+    n_z = float(zbin_b.max()) - z0 + 4
+    key_b = ((zbin_b - z0) * n_r + rbin_b).double() * 8 + (pb.double() + math.pi)
+    key_b, order = torch.sort(key_b)
+
+    # widest possible arc of each test (pi: the whole circle)
+    ratio = eps_max / (2 * torch.sqrt(ra * (ra - eps_max).clamp_min(0)))
+    alpha = torch.where(ratio < 1, 2 * torch.asin(ratio.clamp(max=1)), torch.full_like(ra, math.pi)).double()
+    alpha = alpha + 1e-4  # slack: float32 arcs near this width are good to about 1e-6
+    dil = torch.clamp(torch.floor(alpha / increment), max=count).long()  # dilation, in grid steps
+    # dilate need circularly by dil[t] steps: a window sum on a tripled prefix sum
+    ext = torch.cat([need, need, need], 1).int()
+    pre = torch.cat([torch.zeros(n_tests, 1, dtype=torch.int32, device=device), torch.cumsum(ext, 1, dtype=torch.int32)], 1)
+    k = torch.arange(count, device=device)
+    hi_idx = (k[None] + count + dil[:, None] + 1).clamp(max=3 * count)
+    lo_idx = (k[None] + count - dil[:, None]).clamp(min=0)
+    dilated = (pre.gather(1, hi_idx) - pre.gather(1, lo_idx)) > 0
+    full = dilated.all(1) | (2 * dil + 1 >= count) & need.any(1)
+    partial = dilated.any(1) & ~full
+    # runs of the dilated rows, each row rolled to start at one of its gaps (no run wraps)
+    gap = torch.argmax((~dilated).int(), dim=1)
+    rolled = dilated.gather(1, (k[None] + gap[:, None]) % count) & partial[:, None]
+    falses = torch.zeros(n_tests, 1, dtype=torch.bool, device=device)
+    starts = (rolled & ~torch.cat([falses, rolled[:, :-1]], 1)).nonzero()
+    ends = (rolled & ~torch.cat([rolled[:, 1:], falses], 1)).nonzero()
+    run_t = starts[:, 0]
+    k_lo, k_hi = (starts[:, 1] + gap[run_t]) % count, (ends[:, 1] + gap[run_t]) % count
+    # the wanted angles of a run lie in [k_lo + D - 1, k_hi - D + 1] grid steps (one step less
+    # than D: the step across angle 0 is shorter than the increment)
+    inner = (dil[run_t] - 1).double() * increment
+    run_lo = k_lo.double() * increment + inner
+    run_hi = k_hi.double() * increment + torch.where(k_hi < k_lo, two_pi, 0.0) - inner
+    whole = full.nonzero().flatten()
+    run_t = torch.cat([run_t, whole])
+    run_lo = torch.cat([run_lo, torch.full((whole.numel(),), -4 * math.pi, dtype=torch.float64, device=device)])
+    run_hi = torch.cat([run_hi, torch.full((whole.numel(),), 4 * math.pi, dtype=torch.float64, device=device)])
+
+    # (z, r) cells near each test: 5 x 5 bins (5 in 2-D), those within eps of (z_a, r_a), each
+    # with its own widest arc: 4 r_a r_b sin^2(d / 2) <= eps^2 - gap^2, r_b >= max(cell, r_a - eps)
+    offs = torch.arange(-2, 3, device=device, dtype=ra.dtype)
+    if planar:
+        dz, dr = torch.zeros_like(offs), offs
+    else:
+        dz, dr = (o.reshape(-1) for o in torch.meshgrid(offs, offs, indexing="ij"))
+    zc = torch.floor(za / bin_w)[:, None] + dz
+    rc = torch.floor(ra / bin_w)[:, None] + dr
+    gz = (zc * bin_w - za[:, None]).clamp_min(0) + (za[:, None] - (zc + 1) * bin_w).clamp_min(0)
+    gr = (rc * bin_w - ra[:, None]).clamp_min(0) + (ra[:, None] - (rc + 1) * bin_w).clamp_min(0)
+    room = eps_max * eps_max - (gz * gz + gr * gr)
+    ok = (room >= 0) & (rc >= 0) & (rc < n_r) & (zc - z0 >= 0) & (zc - z0 < n_z)
+    rb_min = torch.maximum(rc * bin_w, ra[:, None] - eps_max).clamp_min(0)
+    sine = room.clamp_min(0).sqrt() / (2 * torch.sqrt(ra[:, None] * rb_min))
+    arc = torch.where(sine < 1, 2 * torch.asin(sine.clamp(max=1)), math.pi).double() + 1e-4  # slack
+    cell = ((zc - z0) * n_r + rc).double()  # (T, C)
+
+    # azimuth windows of buffer points per (run, cell): phi_a + [lo - arc, hi + arc], split at pi
+    c_ok = ok[run_t]
+    lo_ang = (run_lo[:, None] - arc[run_t])[c_ok]
+    length = (run_hi[:, None] + arc[run_t])[c_ok] - lo_ang
+    seg_t = run_t[:, None].expand_as(c_ok)[c_ok]
+    base = cell[run_t][c_ok] * 8 + math.pi  # keys are cell * 8 + (phi + pi)
+    first = torch.remainder(pa[seg_t].double() + lo_ang + math.pi, two_pi) - math.pi
+    last = first + length
+    every = length >= two_pi
+    a1 = torch.where(every, -math.pi, first)
+    b1 = torch.where(every, math.pi, last.clamp(max=math.pi))
+    b2 = torch.where(every | (last <= math.pi), -2 * math.pi, last - two_pi)  # the wrapped part
+    lo_key = torch.cat([base + a1, base - math.pi])
+    hi_key = torch.cat([base + b1, base + b2])
+    keep = (hi_key >= lo_key) & (length >= 0).repeat(2)
+    owner = seg_t.repeat(2)[keep]
+    lo = torch.searchsorted(key_b, lo_key[keep].contiguous(), side="left")
+    hi = torch.searchsorted(key_b, hi_key[keep].contiguous(), side="right")
+    return order, lo, hi, owner
+
+
+def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):
+    """Arcs of the pairs ``(owner[s], lo[s]:hi[s])`` summed on a difference array per test.
+
+    ``a``, ``b``: ``(3, T)`` and ``(3, N)`` rows ``(r, phi, z)`` of the tests and the (sorted) buffer.
+    """
+    device, n_tests = a.device, a.shape[1]
+    lengths = (hi - lo).clamp_min(0)
     width = 2 * count + 1
     diff = torch.zeros(n_tests * width, dtype=torch.int32, device=device)
     two_pi = 2 * math.pi
@@ -128,19 +243,17 @@ def sweep_hits(
         if total == 0:
             continue
         ti = torch.repeat_interleave(owner[s:e], ln)
-        offsets = torch.cumsum(ln, 0) - ln
-        within = torch.arange(total, device=device) - torch.repeat_interleave(offsets, ln)
-        bi = lo[s:e].repeat_interleave(ln) + within
+        bi = torch.repeat_interleave(lo[s:e] - (torch.cumsum(ln, 0) - ln), ln) + torch.arange(total, device=device)
 
-        r1, r2 = ra[ti], rb[bi]
-        eps2 = (rad[bi] ** 2) if per_point else eps_max**2
-        num = r1 * r1 + r2 * r2 + (za[ti] - zb[bi]) ** 2 - eps2
+        (r1, p1, z1), (r2, p2, z2) = a.index_select(1, ti), b.index_select(1, bi)
+        eps2 = (rad[bi] ** 2) if rad is not None else eps_max**2
+        num = r1 * r1 + r2 * r2 + (z1 - z2) ** 2 - eps2
         den = 2 * r1 * r2
         # branch-free: each pair adds one range [k0, k1) on a doubled circle (0 to 4 pi, folded
         # below); pairs with no arc get an empty range, a whole-circle arc gets [0, count)
         cos_a = torch.where(den > 0, num / den.clamp_min(1e-30), torch.where(num <= 0, -2.0, 2.0))
         alpha = torch.acos(cos_a.clamp(-1.0, 1.0))
-        arc_lo = torch.remainder(pb[bi] - pa[ti] - alpha, two_pi)
+        arc_lo = torch.remainder(p2 - p1 - alpha, two_pi)
         arc_hi = arc_lo + 2 * alpha
         # slots 0..count-1 hold the grid angles, slots count+j the angles 2 pi + j * increment
         k0 = torch.ceil(arc_lo / increment).clamp_max(count)

@@ -1,0 +1,63 @@
+"""The lookup grid of the paper test: its sure answers are right, its exact answers equal brute force."""
+
+import math
+
+import pytest
+import torch
+
+from torchsym.discovery.grid import HIT, MAYBE, MISS, BallGrid
+from torchsym.discovery.membership import scaled_nn_distance
+
+
+def _cloud(d, kind, n=3000, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    if kind == "uniform":
+        return torch.rand(n, d, generator=g, dtype=torch.float64) * 2 - 1
+    # clusters of very different density, with empty space between them
+    centres = torch.rand(6, d, generator=g, dtype=torch.float64) * 4 - 2
+    scale = torch.rand(6, 1, generator=g, dtype=torch.float64) * 0.3 + 0.02
+    pick = torch.randint(6, (n,), generator=g)
+    return centres[pick] + scale[pick] * torch.randn(n, d, generator=g, dtype=torch.float64)
+
+
+def _queries(buf, seed=1):
+    g = torch.Generator().manual_seed(seed)
+    n, d = buf.shape
+    near = buf[torch.randint(n, (4000,), generator=g)] + 0.15 * torch.randn(4000, d, generator=g, dtype=buf.dtype)
+    wide = torch.rand(2000, d, generator=g, dtype=buf.dtype) * 8 - 4  # far outside the box too
+    return torch.cat([near, wide])
+
+
+@pytest.mark.parametrize("d", [2, 3])
+@pytest.mark.parametrize("kind", ["uniform", "clusters"])
+def test_lookup_answers_are_sound_and_exact_answers_equal_brute_force(d, kind):
+    buf = _cloud(d, kind)
+    eps = 0.1
+    grid = BallGrid(buf, eps)
+    q = _queries(buf)
+    truth = scaled_nn_distance(q, buf, eps) <= 1
+    state = grid.classify(q)
+    assert not bool((truth & (state == MISS)).any())
+    assert not bool((~truth & (state == HIT)).any())
+    assert bool((state == MAYBE).any()) and bool((state == HIT).any()) and bool((state == MISS).any())
+    assert torch.equal(grid.hits(q), truth)
+    assert torch.equal(grid.exact(q), truth)  # the point-by-point check holds for any query
+
+
+def test_a_dense_buffer_is_mostly_settled_by_the_lookup():
+    g = torch.Generator().manual_seed(0)
+    buf = torch.rand(20000, 3, generator=g, dtype=torch.float64)
+    q = buf[torch.randint(20000, (5000,), generator=g)] @ torch.tensor(
+        [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]], dtype=torch.float64)  # a quarter turn
+    state = BallGrid(buf, 0.1).classify(q)
+    assert float((state == MAYBE).double().mean()) < 0.15
+
+
+def test_queries_of_any_shape_and_a_grid_too_fine_raises():
+    buf = _cloud(3, "uniform", n=500)
+    grid = BallGrid(buf, 0.2)
+    q = _queries(buf).reshape(3, -1, 3)
+    assert grid.hits(q).shape == q.shape[:-1]
+    assert torch.equal(grid.hits(q), scaled_nn_distance(q, buf, 0.2) <= 1)
+    with pytest.raises(ValueError, match="too fine"):
+        BallGrid(buf * 1e4, 1e-3 * math.sqrt(3))

@@ -128,12 +128,13 @@ def _windowed_segments(a, b, eps_max, planar, need, increment, count):
     """The candidate pairs whose arc can reach an angle ``need`` asks for.
 
     The buffer is sorted by (z bin, r bin, azimuth), bins of ``eps / 2``. A pair's arc is
-    centred at ``phi_b - phi_a`` with half-width at most ``alpha_t = 2 asin(eps / (2 sqrt(r_a
-    (r_a - eps))))`` (from ``|R a - b|^2 >= 4 r_a r_b sin^2(d / 2)`` and ``r_b >= r_a - eps``), so
-    for a run of wanted angles ``[k1, k2]`` only the buffer points with azimuth in
-    ``phi_a + [k1 inc - alpha_t, k2 inc + alpha_t]`` matter: one contiguous range per (z, r) cell.
-    Runs closer than ``2 alpha_t`` are merged (by dilating ``need`` by ``alpha_t``), so no pair is
-    formed twice.
+    centred at ``phi_b - phi_a``; in a (z, r) cell at (z, r)-distance ``gap`` from the test its
+    half-width is at most ``2 asin(sqrt(eps^2 - gap^2) / (2 sqrt(r_a r_min)))`` (from
+    ``|R a - b|^2 = dr^2 + dz^2 + 4 r_a r_b sin^2(d / 2)``, with ``r_min`` the least ``r_b`` of the
+    cell that can be within ``eps``). So for a run of wanted angles ``[k1, k2]`` only the buffer
+    points with azimuth in ``phi_a + [k1 inc - arc, k2 inc + arc]`` matter: one contiguous range
+    of the sorted buffer per (run, cell). Runs of one test closer than twice its widest arc are
+    merged first, so that windows do not overlap and no pair is formed twice.
     """
     (ra, pa, za), (rb, pb, zb) = a, b
     device, n_tests = ra.device, ra.shape[0]
@@ -146,37 +147,22 @@ def _windowed_segments(a, b, eps_max, planar, need, increment, count):
     key_b = ((zbin_b - z0) * n_r + rbin_b).double() * 8 + (pb.double() + math.pi)
     key_b, order = torch.sort(key_b)
 
-    # widest possible arc of each test (pi: the whole circle)
+    # runs of wanted angles per test, in one pass: where need switches on and off
+    pad = torch.zeros(n_tests, 1, dtype=torch.bool, device=device)
+    flips = torch.cat([pad, need, pad], 1)
+    edges = (flips[:, 1:] != flips[:, :-1]).nonzero()  # per row: on, off, on, off, ...
+    run_t, k_lo, k_hi = edges[0::2, 0], edges[0::2, 1], edges[1::2, 1] - 1
+    # merge runs of a test whose windows would overlap (an upper bound on the arc's half-width,
+    # 2 asin(eps / (2 sqrt(r_a (r_a - eps))))): no pair is then formed twice in a row
     ratio = eps_max / (2 * torch.sqrt(ra * (ra - eps_max).clamp_min(0)))
-    alpha = torch.where(ratio < 1, 2 * torch.asin(ratio.clamp(max=1)), torch.full_like(ra, math.pi)).double()
-    alpha = alpha + 1e-4  # slack: float32 arcs near this width are good to about 1e-6
-    dil = torch.clamp(torch.floor(alpha / increment), max=count).long()  # dilation, in grid steps
-    # dilate need circularly by dil[t] steps: a window sum on a tripled prefix sum
-    ext = torch.cat([need, need, need], 1).int()
-    pre = torch.cat([torch.zeros(n_tests, 1, dtype=torch.int32, device=device), torch.cumsum(ext, 1, dtype=torch.int32)], 1)
-    k = torch.arange(count, device=device)
-    hi_idx = (k[None] + count + dil[:, None] + 1).clamp(max=3 * count)
-    lo_idx = (k[None] + count - dil[:, None]).clamp(min=0)
-    dilated = (pre.gather(1, hi_idx) - pre.gather(1, lo_idx)) > 0
-    full = dilated.all(1) | (2 * dil + 1 >= count) & need.any(1)
-    partial = dilated.any(1) & ~full
-    # runs of the dilated rows, each row rolled to start at one of its gaps (no run wraps)
-    gap = torch.argmax((~dilated).int(), dim=1)
-    rolled = dilated.gather(1, (k[None] + gap[:, None]) % count) & partial[:, None]
-    falses = torch.zeros(n_tests, 1, dtype=torch.bool, device=device)
-    starts = (rolled & ~torch.cat([falses, rolled[:, :-1]], 1)).nonzero()
-    ends = (rolled & ~torch.cat([rolled[:, 1:], falses], 1)).nonzero()
-    run_t = starts[:, 0]
-    k_lo, k_hi = (starts[:, 1] + gap[run_t]) % count, (ends[:, 1] + gap[run_t]) % count
-    # the wanted angles of a run lie in [k_lo + D - 1, k_hi - D + 1] grid steps (one step less
-    # than D: the step across angle 0 is shorter than the increment)
-    inner = (dil[run_t] - 1).double() * increment
-    run_lo = k_lo.double() * increment + inner
-    run_hi = k_hi.double() * increment + torch.where(k_hi < k_lo, two_pi, 0.0) - inner
-    whole = full.nonzero().flatten()
-    run_t = torch.cat([run_t, whole])
-    run_lo = torch.cat([run_lo, torch.full((whole.numel(),), -4 * math.pi, dtype=torch.float64, device=device)])
-    run_hi = torch.cat([run_hi, torch.full((whole.numel(),), 4 * math.pi, dtype=torch.float64, device=device)])
+    widest = torch.where(ratio < 1, 2 * torch.asin(ratio.clamp(max=1)), math.pi).double()
+    new = torch.ones_like(run_t, dtype=torch.bool)
+    new[1:] = (run_t[1:] != run_t[:-1]) | ((k_lo[1:] - k_hi[:-1]).double() * increment > 2 * widest[run_t[1:]])
+    head = new.nonzero().flatten()
+    tail = torch.cat([head[1:] - 1, head.new_tensor([new.numel() - 1])]) if head.numel() else head
+    run_t, k_lo, k_hi = run_t[head], k_lo[head], k_hi[tail]
+    run_lo = k_lo.double() * increment
+    run_hi = k_hi.double() * increment
 
     # (z, r) cells near each test: 5 x 5 bins (5 in 2-D), those within eps of (z_a, r_a), each
     # with its own widest arc: 4 r_a r_b sin^2(d / 2) <= eps^2 - gap^2, r_b >= max(cell, r_a - eps)

@@ -1,6 +1,6 @@
 """Exact "is there a buffer point within epsilon?" for many queries, through uniform grids.
 
-A *fine* grid (cell side ``epsilon / (2 sqrt(d))``) settles almost every query with one lookup:
+A *fine* grid (cell side ``epsilon / (3 sqrt(d))``) settles almost every query with one lookup:
 from the occupied cells, two separable min-plus passes (a distance transform on the cell
 lattice) mark
 
@@ -9,7 +9,7 @@ lattice) mark
 * the cells with no occupied cell within ``epsilon`` at all — a query there is a **sure miss**;
 
 and only the queries in between, a thin band about ``epsilon`` from the buffer's boundary (about
-7 % of them on a dense buffer), are checked point by point. For that the buffer is also sorted
+5 % of them on a dense buffer), are checked point by point. For that the buffer is also sorted
 into *columns* (cells of side ``epsilon`` in the first ``d - 1`` coordinates, sorted by the last
 one inside each): a query reads, in each of its ``3^(d-1)`` neighbouring columns, only the slab
 of the last coordinate that the ``epsilon``-ball reaches there — one bisection per column.
@@ -26,7 +26,10 @@ __all__ = ["BallGrid", "MISS", "MAYBE", "HIT"]
 MISS, MAYBE, HIT = 0, 1, 2
 """The states :meth:`BallGrid.classify` returns."""
 
-_MAX_CELLS = {2: 1 << 22, 1: 1 << 24}  # lookup cells, by resolution
+# lookup cells of side epsilon / (m sqrt d), the finest m whose grid is small enough: m = 3 ran
+# fastest on 7500 to 1e6 points (benchmarks/discovery_speed.py), 2 and 4 up to 2x slower
+_RESOLUTIONS = (3, 2, 1)
+_MAX_CELLS = {3: 1 << 22, 2: 1 << 22, 1: 1 << 24}
 _PAIR_BUDGET = 1 << 22
 
 
@@ -62,7 +65,7 @@ class BallGrid:
 
     def _lookup(self, buffer, lo, hi):
         d = self.dim
-        for m in (2, 1):  # cells of side epsilon / (m sqrt d); m = 1 where 2 would be too many
+        for m in _RESOLUTIONS:
             h = self.eps / (m * math.sqrt(d)) * (1 - 1e-7)
             reach = m * d + 1  # > epsilon / h + 1: no offset beyond it matters
             origin = lo - (reach + 1) * h

@@ -5,7 +5,7 @@ import math
 import pytest
 import torch
 
-from torchsym.discovery.grid import HIT, MAYBE, MISS, BallGrid
+from torchsym.discovery.grid import HIT, MAYBE, MISS, BallGrid, RadiusGrid
 from torchsym.discovery.membership import scaled_nn_distance
 
 
@@ -61,3 +61,21 @@ def test_queries_of_any_shape_and_a_grid_too_fine_raises():
     assert torch.equal(grid.hits(q), scaled_nn_distance(q, buf, 0.2) <= 1)
     with pytest.raises(ValueError, match="too fine"):
         BallGrid(buf * 1e4, 1e-3 * math.sqrt(3))
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_per_point_radii_equal_brute_force(d):
+    # the calibrated mode's radii: density-adaptive, over a factor of ~30 (several grid levels)
+    buf = _cloud(d, "clusters")
+    g = torch.Generator().manual_seed(2)
+    radius = 0.01 * torch.exp(torch.rand(buf.shape[0], generator=g, dtype=torch.float64) * math.log(30.0))
+    q = _queries(buf)
+    truth = scaled_nn_distance(q, buf, radius) <= 1
+    assert 0.05 < float(truth.double().mean()) < 0.95
+    index = RadiusGrid(buf, radius)
+    assert len(index.levels) >= 4
+    assert torch.equal(index.hits(q), truth)
+    one = BallGrid(buf, radius)  # one grid for the whole range: slower, as exact
+    assert torch.equal(one.hits(q), truth)
+    with pytest.raises(ValueError, match="radius"):
+        RadiusGrid(buf, radius[:-1])

@@ -41,10 +41,11 @@ scale, the density and the shape of the buffer (its Sec. IV-B). Here:
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import torch
 
+from .grid import RadiusGrid
 from .membership import knn_distance, scaled_nn_distance
 
 __all__ = ["Calibration", "calibrate", "decision_threshold"]
@@ -63,6 +64,13 @@ class Fold:
     tests: torch.Tensor  # (T, d)
     radius: torch.Tensor  # (Nr,) per-reference-point tolerance
     blocks: torch.Tensor | None = None  # (T,) block of each test (split="blocks"), CPU
+    _index: RadiusGrid | None = field(default=None, repr=False, compare=False)
+
+    def within(self, queries: torch.Tensor) -> torch.Tensor:
+        """``(..., d) -> (...)`` bool: within its radius of some reference point (index built once)."""
+        if self._index is None:
+            self._index = RadiusGrid(self.reference, self.radius)
+        return self._index.hits(queries)
 
 
 @dataclass
@@ -87,7 +95,7 @@ class Calibration:
         hits = []
         for f in self.folds:
             moved = torch.einsum("kij,tj->kti", matrices.to(f.tests.dtype), f.tests)
-            hits.append(scaled_nn_distance(moved, f.reference, f.radius) <= 1)
+            hits.append(f.within(moved))
         return torch.cat(hits, dim=1).float().mean(dim=1)
 
     def with_fixed_radius(self, epsilon: float) -> "Calibration":

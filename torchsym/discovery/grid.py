@@ -21,23 +21,29 @@ import math
 
 import torch
 
-__all__ = ["BallGrid", "MISS", "MAYBE", "HIT"]
+from .membership import scaled_nn_distance
+
+__all__ = ["BallGrid", "RadiusGrid", "MISS", "MAYBE", "HIT"]
 
 MISS, MAYBE, HIT = 0, 1, 2
 """The states :meth:`BallGrid.classify` returns."""
 
 # lookup cells of side epsilon / (m sqrt d), the finest m whose grid is small enough: m = 3 ran
-# fastest on 7500 to 1e6 points (benchmarks/discovery_speed.py), 2 and 4 up to 2x slower
+# fastest on 7500 to 1e6 points (benchmarks/discovery_speed.py), 2 and 4 up to 2x slower; but
+# building a grid of far more cells than points costs more than the lookups save
 _RESOLUTIONS = (3, 2, 1)
 _MAX_CELLS = {3: 1 << 22, 2: 1 << 22, 1: 1 << 24}
+_CELLS_PER_POINT = 64
 _PAIR_BUDGET = 1 << 22
 
 
 def _lattice_min(f: torch.Tensor, weights: dict[int, float]) -> torch.Tensor:
     """``min_o f[x + o] + sum_i w(o_i)`` over offsets ``|o_i| <= max(weights)``: one pass per axis."""
+    if 0 not in weights:  # not even the zero offset is allowed
+        return torch.full_like(f, math.inf)
     for dim in range(f.dim()):
         n = f.shape[dim]
-        out = f.clone()
+        out = f + weights[0]  # the zero offset has its weight too
         for k, w in weights.items():
             if k == 0 or abs(k) >= n:
                 continue
@@ -49,14 +55,20 @@ def _lattice_min(f: torch.Tensor, weights: dict[int, float]) -> torch.Tensor:
 
 
 class BallGrid:
-    """Index of ``buffer`` for membership within a fixed ``epsilon``.
+    """Index of ``buffer`` for membership within ``epsilon`` (a float, or a radius per point).
+
+    With per-point radii a query is a hit iff ``|q - b| <= epsilon[b]`` for some ``b``; the
+    grid is laid out for the largest radius and its sure hits use the smallest, so it pays when
+    they are close (:class:`RadiusGrid` splits a wide range into such levels).
 
     Raises ``ValueError`` when even the coarsest lookup grid would be too large (epsilon tiny
     next to the buffer's extent); callers then fall back to a direct scan.
     """
 
-    def __init__(self, buffer: torch.Tensor, epsilon: float):
-        self.eps = float(epsilon)
+    def __init__(self, buffer: torch.Tensor, epsilon):
+        self.radius = epsilon if isinstance(epsilon, torch.Tensor) and epsilon.dim() == 1 else None
+        self.eps = float(self.radius.max()) if self.radius is not None else float(epsilon)
+        self.eps_lo = float(self.radius.min()) if self.radius is not None else self.eps
         self.buffer = buffer
         self.dim = d = buffer.shape[1]
         lo, hi = buffer.min(dim=0).values, buffer.max(dim=0).values
@@ -70,7 +82,8 @@ class BallGrid:
             reach = m * d + 1  # > epsilon / h + 1: no offset beyond it matters
             origin = lo - (reach + 1) * h
             shape = torch.floor((hi - origin) / h).long() + reach + 2
-            if int(torch.prod(shape.double())) <= _MAX_CELLS[m]:
+            budget = _MAX_CELLS[m] if m == 1 else min(_MAX_CELLS[m], max(1 << 16, _CELLS_PER_POINT * len(buffer)))
+            if int(torch.prod(shape.double())) <= budget:
                 break
         else:
             raise ValueError("grid too fine for this epsilon")
@@ -79,9 +92,10 @@ class BallGrid:
         occ[tuple(coords.T)] = 0.0
         # offsets o in units of h: every point of cell c is within epsilon of every point of c + o
         # iff sum_i (|o_i| + 1)^2 <= (eps / h)^2; some point is iff sum_i max(|o_i| - 1, 0)^2 <= it
-        bound = (self.eps / h) ** 2
+        bound, sure_bound = (self.eps / h) ** 2, (self.eps_lo / h) ** 2
         span = range(-reach, reach + 1)
-        sure = _lattice_min(occ, {k: float((abs(k) + 1) ** 2) for k in span if (abs(k) + 1) ** 2 <= bound}) <= bound
+        sure = _lattice_min(occ, {k: float((abs(k) + 1) ** 2) for k in span
+                                  if (abs(k) + 1) ** 2 <= sure_bound}) <= sure_bound
         near = _lattice_min(occ, {k: float(max(abs(k) - 1, 0) ** 2) for k in span
                                   if max(abs(k) - 1, 0) ** 2 <= bound}) <= bound
         self.state = torch.where(sure, HIT, torch.where(near, MAYBE, MISS)).to(torch.uint8).reshape(-1)
@@ -100,6 +114,7 @@ class BallGrid:
         key = col.double() * self.z_span + (buffer[:, -1].double() - self.z_lo)
         self.keys, order = torch.sort(key)
         self.sorted_points = buffer[order]
+        self.sorted_sq_radius = None if self.radius is None else self.radius[order].to(buffer.dtype) ** 2
         offs = torch.stack(torch.meshgrid(*[torch.arange(-1, 2, device=buffer.device)] * (d - 1), indexing="ij"),
                            -1).reshape(-1, d - 1)
         self.col_offsets = offs
@@ -162,7 +177,46 @@ class BallGrid:
                 qi = owner[start:stop].repeat_interleave(ln)
                 bi = torch.repeat_interleave(lo[start:stop] - (torch.cumsum(ln, 0) - ln), ln) \
                     + torch.arange(total, device=q.device)
-                close = ((q[qi] - self.sorted_points[bi]) ** 2).sum(-1) <= eps2
+                limit = eps2 if self.sorted_sq_radius is None else self.sorted_sq_radius[bi]
+                close = ((q[qi] - self.sorted_points[bi]) ** 2).sum(-1) <= limit
                 result.index_fill_(0, qi[close], True)
             start = stop
         return result
+
+
+class RadiusGrid:
+    """Membership with a radius per buffer point: ``|q - b| <= radius[b]`` for some ``b``.
+
+    The points are split by radius into levels within a factor of 2 (the calibrated mode's
+    density-adaptive radii span a factor of ten or more), each indexed by its own
+    :class:`BallGrid`; a level whose grid would be too large is scanned directly.
+    """
+
+    def __init__(self, buffer: torch.Tensor, radius: torch.Tensor):
+        if radius.shape != buffer.shape[:1] or bool((radius <= 0).any()):
+            raise ValueError("radius must be positive, one per buffer point")
+        level = torch.floor(torch.log2(radius / radius.min())).long()
+        self.levels = []
+        for value in torch.unique(level).tolist():
+            rows = (level == value).nonzero().flatten()
+            pts, rad = buffer[rows], radius[rows]
+            try:
+                self.levels.append(BallGrid(pts, rad).hits)
+            except ValueError:
+                self.levels.append(_scan(pts, rad))
+
+    def hits(self, queries: torch.Tensor) -> torch.Tensor:
+        """``(..., d) -> (...)`` bool."""
+        shape = queries.shape[:-1]
+        q = queries.reshape(-1, queries.shape[-1])
+        out = torch.zeros(q.shape[0], dtype=torch.bool, device=q.device)
+        for level in self.levels:
+            todo = (~out).nonzero().flatten()
+            if todo.numel() == 0:
+                break
+            out[todo] = level(q[todo])
+        return out.reshape(shape)
+
+
+def _scan(points: torch.Tensor, radius: torch.Tensor):
+    return lambda q: scaled_nn_distance(q, points, radius) <= 1

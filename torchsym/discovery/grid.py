@@ -34,13 +34,14 @@ MISS, MAYBE, HIT = 0, 1, 2
 _RESOLUTIONS = (3, 2, 1)
 _MAX_CELLS = {3: 1 << 22, 2: 1 << 22, 1: 1 << 24}
 _CELLS_PER_POINT = 64
+_FAR = 10_000  # "no occupied cell in reach", in squared cells: above every bound (< 28) plus 3 weights
 _PAIR_BUDGET = 1 << 22
 
 
-def _lattice_min(f: torch.Tensor, weights: dict[int, float]) -> torch.Tensor:
+def _lattice_min(f: torch.Tensor, weights: dict[int, int]) -> torch.Tensor:
     """``min_o f[x + o] + sum_i w(o_i)`` over offsets ``|o_i| <= max(weights)``: one pass per axis."""
     if 0 not in weights:  # not even the zero offset is allowed
-        return torch.full_like(f, math.inf)
+        return torch.full_like(f, _FAR)
     for dim in range(f.dim()):
         n = f.shape[dim]
         out = f + weights[0]  # the zero offset has its weight too
@@ -88,15 +89,16 @@ class BallGrid:
         else:
             raise ValueError("grid too fine for this epsilon")
         coords = torch.floor((buffer - origin) / h).long()
-        occ = torch.full(shape.tolist(), math.inf, dtype=torch.float32, device=buffer.device)
-        occ[tuple(coords.T)] = 0.0
+        # squared offsets in cells, small integers: int16 halves the memory traffic of float32
+        occ = torch.full(shape.tolist(), _FAR, dtype=torch.int16, device=buffer.device)
+        occ[tuple(coords.T)] = 0
         # offsets o in units of h: every point of cell c is within epsilon of every point of c + o
         # iff sum_i (|o_i| + 1)^2 <= (eps / h)^2; some point is iff sum_i max(|o_i| - 1, 0)^2 <= it
         bound, sure_bound = (self.eps / h) ** 2, (self.eps_lo / h) ** 2
         span = range(-reach, reach + 1)
-        sure = _lattice_min(occ, {k: float((abs(k) + 1) ** 2) for k in span
+        sure = _lattice_min(occ, {k: (abs(k) + 1) ** 2 for k in span
                                   if (abs(k) + 1) ** 2 <= sure_bound}) <= sure_bound
-        near = _lattice_min(occ, {k: float(max(abs(k) - 1, 0) ** 2) for k in span
+        near = _lattice_min(occ, {k: max(abs(k) - 1, 0) ** 2 for k in span
                                   if max(abs(k) - 1, 0) ** 2 <= bound}) <= bound
         self.state = torch.where(sure, HIT, torch.where(near, MAYBE, MISS)).to(torch.uint8).reshape(-1)
         self.h, self.origin, self.shape = h, origin, shape

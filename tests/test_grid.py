@@ -7,6 +7,7 @@ import torch
 
 from torchsym.discovery.grid import HIT, MAYBE, MISS, BallGrid, RadiusGrid
 from torchsym.discovery.membership import scaled_nn_distance
+from torchsym.discovery.nearest import ScaledNearest
 
 
 def _cloud(d, kind, n=3000, seed=0):
@@ -79,3 +80,18 @@ def test_per_point_radii_equal_brute_force(d):
     assert torch.equal(one.hits(q), truth)
     with pytest.raises(ValueError, match="radius"):
         RadiusGrid(buf, radius[:-1])
+
+
+@pytest.mark.parametrize("d", [2, 3])
+@pytest.mark.parametrize("per_point", [False, True], ids=["fixed-scale", "per-point-scale"])
+def test_scaled_nearest_equals_a_full_scan(d, per_point):
+    buf = _cloud(d, "clusters")
+    g = torch.Generator().manual_seed(3)
+    scale = 0.02 + 0.1 * torch.rand(buf.shape[0], generator=g, dtype=torch.float64) if per_point else 0.05
+    q = _queries(buf)  # near the buffer and far from it (those take the scan)
+    dist = torch.cdist(q, buf) / scale
+    low = dist.min(dim=1)
+    value, index = ScaledNearest(buf, scale)(q)
+    assert torch.allclose(value, low.values, rtol=1e-9, atol=1e-12)
+    assert torch.allclose(dist.gather(1, index[:, None])[:, 0], low.values, rtol=1e-9, atol=1e-12)  # an argmin
+    assert bool((low.values > 1).any()) and bool((low.values < 1).any())

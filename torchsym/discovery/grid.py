@@ -23,7 +23,7 @@ import torch
 
 from .membership import scaled_nn_distance
 
-__all__ = ["BallGrid", "RadiusGrid", "MISS", "MAYBE", "HIT"]
+__all__ = ["BallGrid", "Columns", "RadiusGrid", "MISS", "MAYBE", "HIT"]
 
 MISS, MAYBE, HIT = 0, 1, 2
 """The states :meth:`BallGrid.classify` returns."""
@@ -74,7 +74,9 @@ class BallGrid:
         self.dim = d = buffer.shape[1]
         lo, hi = buffer.min(dim=0).values, buffer.max(dim=0).values
         self._lookup(buffer, lo, hi)
-        self._columns(buffer, lo, hi)
+        self.columns = Columns(buffer, self.eps)
+        sq = None if self.radius is None else self.radius.to(buffer.dtype) ** 2
+        self.sorted_sq_radius = None if sq is None else sq[self.columns.order]
 
     def _lookup(self, buffer, lo, hi):
         d = self.dim
@@ -104,27 +106,6 @@ class BallGrid:
         self.h, self.origin, self.shape = h, origin, shape
         self.strides = torch.tensor([int(torch.prod(shape[i + 1 :])) for i in range(d)], device=buffer.device)
 
-    def _columns(self, buffer, lo, hi):
-        d = self.dim
-        self.col_origin = lo[: d - 1] - 2 * self.eps
-        self.col_shape = torch.floor((hi[: d - 1] - self.col_origin) / self.eps).long() + 3
-        self.col_strides = torch.tensor([int(torch.prod(self.col_shape[i + 1 :])) for i in range(d - 1)],
-                                        device=buffer.device)
-        self.z_lo = float(lo[-1]) - 2 * self.eps
-        self.z_span = float(hi[-1] - lo[-1]) + 4 * self.eps + 1.0
-        col = self._column(buffer)
-        key = col.double() * self.z_span + (buffer[:, -1].double() - self.z_lo)
-        self.keys, order = torch.sort(key)
-        self.sorted_points = buffer[order]
-        self.sorted_sq_radius = None if self.radius is None else self.radius[order].to(buffer.dtype) ** 2
-        offs = torch.stack(torch.meshgrid(*[torch.arange(-1, 2, device=buffer.device)] * (d - 1), indexing="ij"),
-                           -1).reshape(-1, d - 1)
-        self.col_offsets = offs
-
-    def _column(self, pts: torch.Tensor) -> torch.Tensor:
-        coords = torch.floor((pts[..., : self.dim - 1] - self.col_origin) / self.eps).long()
-        return (coords * self.col_strides).sum(-1)
-
     def classify(self, queries: torch.Tensor) -> torch.Tensor:
         """``(..., d) -> (...)`` uint8: :data:`HIT`, :data:`MISS`, or :data:`MAYBE` (check exactly)."""
         coords = ((queries.to(self.buffer.dtype) - self.origin) / self.h).floor_()
@@ -144,34 +125,64 @@ class BallGrid:
         return out.reshape(shape)
 
     def exact(self, q: torch.Tensor) -> torch.Tensor:
-        """``(M, d) -> (M,)`` bool, point by point: in each neighbouring column, the slab of the
-        last coordinate within reach of the epsilon-ball (valid for any query)."""
-        d, eps = self.dim, self.eps
+        """``(M, d) -> (M,)`` bool, point by point against the candidates of :class:`Columns`
+        (valid for any query)."""
+        result = torch.zeros(q.shape[0], dtype=torch.bool, device=q.device)
+        for qi, bi in self.columns.pairs(q):
+            limit = self.eps**2 if self.sorted_sq_radius is None else self.sorted_sq_radius[bi]
+            close = ((q[qi] - self.columns.points[bi]) ** 2).sum(-1) <= limit
+            result.index_fill_(0, qi[close], True)
+        return result
+
+
+class Columns:
+    """The buffer sorted into columns (cells of side ``reach`` in the first ``d - 1``
+    coordinates, sorted by the last one inside each), for the candidates within ``reach`` of a
+    query: in each of its ``3^(d-1)`` neighbouring columns, the slab of the last coordinate
+    that the ``reach``-ball leaves there, one bisection each."""
+
+    def __init__(self, buffer: torch.Tensor, reach: float):
+        d = self.dim = buffer.shape[1]
+        self.reach = reach = float(reach)
+        lo, hi = buffer.min(dim=0).values, buffer.max(dim=0).values
+        self.origin = lo[: d - 1] - 2 * reach
+        self.shape = torch.floor((hi[: d - 1] - self.origin) / reach).long() + 3
+        self.strides = torch.tensor([int(torch.prod(self.shape[i + 1 :])) for i in range(d - 1)],
+                                    device=buffer.device)
+        self.z_lo = float(lo[-1]) - 2 * reach
+        self.z_span = float(hi[-1] - lo[-1]) + 4 * reach + 1.0
+        col = (torch.floor((buffer[:, : d - 1] - self.origin) / reach).long() * self.strides).sum(-1)
+        self.keys, self.order = torch.sort(col.double() * self.z_span + (buffer[:, -1].double() - self.z_lo))
+        self.points = buffer[self.order]
+        self.offsets = torch.stack(torch.meshgrid(*[torch.arange(-1, 2, device=buffer.device)] * (d - 1),
+                                                  indexing="ij"), -1).reshape(-1, d - 1)
+
+    def pairs(self, q: torch.Tensor):
+        """Yield ``(query index, sorted-buffer index)`` chunks covering every buffer point within
+        ``reach`` of each query (and some a little beyond)."""
+        d, reach = self.dim, self.reach
         lat = q[:, : d - 1]
-        own = torch.floor((lat - self.col_origin) / eps).long()
-        cols = own[:, None, :] + self.col_offsets  # (M, 3^(d-1), d-1)
-        valid = ((cols >= 0) & (cols < self.col_shape)).all(-1)
+        cols = torch.floor((lat - self.origin) / reach).long()[:, None, :] + self.offsets  # (M, 3^(d-1), d-1)
+        valid = ((cols >= 0) & (cols < self.shape)).all(-1)
         # lateral distance from the query to each column's box, and the slab it leaves
-        box_lo = self.col_origin + cols.to(q.dtype) * eps
-        gap = (box_lo - lat[:, None]).clamp_min(0) + (lat[:, None] - box_lo - eps).clamp_min(0)
-        rest = eps * eps - (gap * gap).sum(-1)
+        box_lo = self.origin + cols.to(q.dtype) * reach
+        gap = (box_lo - lat[:, None]).clamp_min(0) + (lat[:, None] - box_lo - reach).clamp_min(0)
+        rest = reach * reach - (gap * gap).sum(-1)
         valid &= rest >= 0
-        half = rest.clamp_min(0).sqrt()
-        base = (cols * self.col_strides).sum(-1).double() * self.z_span
+        half = rest.clamp_min(0).sqrt().double()
+        base = (cols * self.strides).sum(-1).double() * self.z_span
         z = q[:, -1:].double() - self.z_lo
-        z_min = (z - half.double() - 1e-9).clamp(0, self.z_span)  # a slab outside the buffer's
-        z_max = (z + half.double() + 1e-9).clamp(0, self.z_span)  # range reads no other column
+        z_min = (z - half - 1e-9).clamp(0, self.z_span)  # a slab outside the buffer's
+        z_max = (z + half + 1e-9).clamp(0, self.z_span)  # range reads no other column
         lo = torch.searchsorted(self.keys, (base + z_min).reshape(-1), side="left")
         hi = torch.searchsorted(self.keys, (base + z_max).reshape(-1), side="right")
         lengths = torch.where(valid.reshape(-1), hi - lo, 0)
         owner = torch.arange(q.shape[0], device=q.device).repeat_interleave(cols.shape[1])
-        result = torch.zeros(q.shape[0], dtype=torch.bool, device=q.device)
         cum = torch.cumsum(lengths, 0).cpu()
         start, n = 0, lengths.shape[0]
-        eps2 = eps**2
         while start < n:
-            base_n = int(cum[start - 1]) if start > 0 else 0
-            stop = int(torch.searchsorted(cum, torch.tensor(base_n + _PAIR_BUDGET, dtype=cum.dtype), side="right"))
+            done = int(cum[start - 1]) if start > 0 else 0
+            stop = int(torch.searchsorted(cum, torch.tensor(done + _PAIR_BUDGET, dtype=cum.dtype), side="right"))
             stop = min(max(stop, start + 1), n)
             ln = lengths[start:stop]
             total = int(ln.sum())
@@ -179,11 +190,8 @@ class BallGrid:
                 qi = owner[start:stop].repeat_interleave(ln)
                 bi = torch.repeat_interleave(lo[start:stop] - (torch.cumsum(ln, 0) - ln), ln) \
                     + torch.arange(total, device=q.device)
-                limit = eps2 if self.sorted_sq_radius is None else self.sorted_sq_radius[bi]
-                close = ((q[qi] - self.sorted_points[bi]) ** 2).sum(-1) <= limit
-                result.index_fill_(0, qi[close], True)
+                yield qi, bi
             start = stop
-        return result
 
 
 class RadiusGrid:

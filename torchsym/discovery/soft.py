@@ -5,6 +5,7 @@ from __future__ import annotations
 import torch
 
 from .membership import scaled_nn_distance
+from .nearest import ScaledNearest
 
 __all__ = ["soft_confidence", "refine"]
 
@@ -74,28 +75,25 @@ def refine(matrices: torch.Tensor, buffer: torch.Tensor, tests: torch.Tensor, sc
         return matrices
     m = matrices.detach().to(buffer.dtype)
     det0 = torch.linalg.det(m).sign()
-    per_point = isinstance(scale, torch.Tensor) and scale.dim() == 1
     tests = tests.to(buffer.dtype)
-    best = soft_confidence(buffer, m, scale, tests=tests)
+    nearest = ScaledNearest(buffer, scale)  # every step asks the same index
+
+    def weights(m):  # each test's kernel weight and nearest point, (K, T) and (K, T, d)
+        moved = torch.einsum("kij,tj->kti", m, tests)
+        q, idx = nearest(moved.reshape(-1, moved.shape[-1]))
+        return torch.exp(-0.5 * q * q).reshape(m.shape[0], -1), buffer[idx].reshape(moved.shape)
+
+    w, b = weights(m)
+    best = w.mean(dim=1)  # soft_confidence(buffer, m, scale, tests=tests)
     best_m = m.clone()
     for _ in range(steps):
-        moved = torch.einsum("kij,tj->kti", m, tests)
-        flat = moved.reshape(-1, moved.shape[-1])
-        with torch.no_grad():
-            dist = torch.cdist(flat, buffer)
-            if per_point:
-                dist = dist / scale
-            q, idx = dist.min(dim=1)
-            if not per_point:
-                q = q / scale
-        w = torch.exp(-0.5 * q * q).reshape(m.shape[0], -1)
-        b = buffer[idx].reshape(moved.shape)
         cross = torch.einsum("kt,kti,tj->kij", w, b, tests)
         u, _, vh = torch.linalg.svd(cross)
         fix = det0 * torch.linalg.det(u) * torch.linalg.det(vh)
         u = torch.cat([u[..., :-1], u[..., -1:] * fix[:, None, None]], dim=-1)
         m = u @ vh
-        conf = soft_confidence(buffer, m, scale, tests=tests)
+        w, b = weights(m)
+        conf = w.mean(dim=1)
         better = conf > best
         best = torch.where(better, conf, best)
         best_m[better] = m[better]

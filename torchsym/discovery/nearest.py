@@ -1,0 +1,68 @@
+"""The nearest buffer point of many queries in the scaled distance ``|q - b| / scale[b]``, exactly.
+
+Candidates come from :class:`~torchsym.discovery.grid.Columns` within ``reach = max(scale)``:
+a point beyond that is at scaled distance above ``reach / max(scale) = 1``, so a query whose
+best candidate is nearer than that has its exact nearest point; the others (misses, at most a
+few tenths of the tests of a candidate worth refining) are answered by a full scan. Refinement
+asks this of every test at every step: on a calibrated fold of the 7500-point half-ball (3750
+reference points, 512 tests) it takes 2.2 ms against the scan's 4.2 ms.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from .grid import Columns
+
+__all__ = ["ScaledNearest"]
+
+_REACH = 1.0  # in units of the largest scale (2: 5.5 ms against 2.2 ms in the case above)
+_PAIR_BUDGET = 1 << 22
+
+
+class ScaledNearest:
+    """``q -> (min_b |q - b| / scale[b], argmin_b)`` for ``(M, d)`` queries against ``buffer``.
+
+    Args:
+        buffer: ``(N, d)`` points.
+        scale: a positive float, or ``(N,)`` per-point scales.
+    """
+
+    def __init__(self, buffer: torch.Tensor, scale):
+        self.buffer = buffer
+        self.per_point = isinstance(scale, torch.Tensor) and scale.dim() == 1
+        self.scale = scale.to(device=buffer.device, dtype=buffer.dtype) if self.per_point else float(scale)
+        s_max = float(self.scale.max()) if self.per_point else self.scale
+        self.columns = Columns(buffer, _REACH * s_max)
+        self.inv_sq = (1.0 / self.scale[self.columns.order] ** 2) if self.per_point else 1.0 / s_max**2
+
+    def __call__(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        m = q.shape[0]
+        best = torch.full((m,), math.inf, dtype=q.dtype, device=q.device)
+        chunks = []
+        for qi, bi in self.columns.pairs(q):
+            inv = self.inv_sq[bi] if self.per_point else self.inv_sq
+            v = ((q[qi] - self.columns.points[bi]) ** 2).sum(-1) * inv
+            best.scatter_reduce_(0, qi, v, "amin")
+            chunks.append((qi, bi, v))
+        index = torch.zeros(m, dtype=torch.long, device=q.device)
+        for qi, bi, v in chunks:
+            hit = v == best[qi]
+            index[qi[hit]] = self.columns.order[bi[hit]]
+        far = (best > _REACH**2).nonzero().flatten()  # the candidates may have missed its nearest point
+        if far.numel():
+            d, i = self._scan(q[far])
+            best[far], index[far] = d * d, i
+        return best.sqrt(), index
+
+    def _scan(self, q: torch.Tensor):
+        chunk = max(1, _PAIR_BUDGET // max(1, self.buffer.shape[0]))
+        values, indices = [], []
+        for start in range(0, q.shape[0], chunk):
+            dist = torch.cdist(q[start : start + chunk], self.buffer) / self.scale
+            low = dist.min(dim=1)
+            values.append(low.values)
+            indices.append(low.indices)
+        return torch.cat(values), torch.cat(indices)

@@ -29,3 +29,25 @@ def test_cuda_block_split_matches_cpu():
     cpu = torchsym.discover(pts, seed=3, split="blocks")
     gpu = torchsym.discover(pts.cuda(), seed=3, split="blocks")
     assert gpu.params["split"] == "blocks" and gpu.group.name == cpu.group.name
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device on this machine")
+def test_cuda_grids_and_windowed_sweep_match_cpu():
+    from torchsym.discovery.grid import BallGrid, RadiusGrid
+    from torchsym.discovery.nearest import ScaledNearest
+    from torchsym.discovery.sweep import sweep_hits
+
+    g = torch.Generator().manual_seed(0)
+    buf = torch.rand(3000, 3, generator=g, dtype=torch.float64) * 2 - 1
+    q = buf[torch.randint(3000, (4000,), generator=g)] + 0.1 * torch.randn(4000, 3, generator=g, dtype=torch.float64)
+    radius = 0.03 + 0.1 * torch.rand(3000, generator=g, dtype=torch.float64)
+    for make in (lambda b, r: BallGrid(b, 0.1), lambda b, r: RadiusGrid(b, r)):
+        assert torch.equal(make(buf.cuda(), radius.cuda()).hits(q.cuda()).cpu(), make(buf, radius).hits(q))
+    v_cpu, _ = ScaledNearest(buf, radius)(q)
+    v_gpu, _ = ScaledNearest(buf.cuda(), radius.cuda())(q.cuda())
+    assert torch.allclose(v_gpu.cpu(), v_cpu)
+    axis = torch.tensor([0.0, 0.6, 0.8], dtype=torch.float64)
+    need = torch.rand(300, 185, generator=g) < 0.2
+    cpu = sweep_hits(q[:300], buf, axis, 0.034, 185, 0.07, need=need)
+    gpu = sweep_hits(q[:300].cuda(), buf.cuda(), axis.cuda(), 0.034, 185, 0.07, need=need.cuda())
+    assert (gpu.cpu() != cpu).double().mean() < 1e-3  # float ties at an arc's end aside

@@ -61,3 +61,24 @@ def test_windowed_sweep_equals_the_full_sweep_where_asked(axis, per_point, share
     part = sweep_hits(tests, buf, ax, inc, count, radius, need=need)
     assert torch.equal(part, full & need)
     assert 0.02 < float(full[need].double().mean()) < 0.98  # hits and misses among the wanted
+
+
+def test_radii_over_a_wide_range_are_swept_in_levels_and_stay_exact():
+    # radii over a factor of 30: the sweep splits the buffer by radius level (see _radius_levels)
+    from torchsym.discovery.sweep import _radius_levels
+
+    g = torch.Generator().manual_seed(2)
+    buf = torch.rand(1500, 3, generator=g, dtype=torch.float64) * 2 - 1
+    tests = buf[torch.randint(1500, (150,), generator=g)] + 0.01
+    radius = 0.005 * torch.exp(torch.rand(1500, generator=g, dtype=torch.float64) * math.log(30.0))
+    assert len(_radius_levels(radius)) >= 4
+    inc = 0.034
+    count = math.ceil(2 * math.pi / inc)
+    ax = torch.tensor([1.0, 2.0, 3.0], dtype=torch.float64) / math.sqrt(14.0)
+    hits = sweep_hits(tests, buf, ax, inc, count, radius)
+    mats = rotation_3d(ax.expand(count, 3), torch.arange(count, dtype=torch.float64) * inc)
+    brute = (scaled_nn_distance(torch.einsum("kij,tj->kti", mats, tests), buf, radius) <= 1).T
+    assert (hits != brute).double().mean() < 1e-3
+    assert 0.05 < float(hits.double().mean()) < 0.95
+    need = torch.rand(150, count, generator=g) < 0.3
+    assert torch.equal(sweep_hits(tests, buf, ax, inc, count, radius, need=need), hits & need)

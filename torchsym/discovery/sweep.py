@@ -84,19 +84,37 @@ def sweep_hits(
         axis = axis / axis.norm()
     per_point = isinstance(radius, torch.Tensor) and radius.dim() == 1
     rad = radius.to(device=device, dtype=work) if per_point else None
-    eps_max = float(rad.max()) if per_point else float(radius)
-
     a = _cylindrical(tests, axis)
-    b = _cylindrical(buffer, axis)
-    if need is None:
-        order, lo, hi, owner = _all_segments(a, b, eps_max, axis is None)
-    else:
-        order, lo, hi, owner = _windowed_segments(a, b, eps_max, axis is None, need.to(device), increment, count)
-    b = torch.stack(b)[:, order]
-    if per_point:
-        rad = rad[order]
-    hits = _accumulate(torch.stack(a), b, rad, eps_max, lo, hi, owner, increment, count)
+    b_all = _cylindrical(buffer, axis)
+    hits = None
+    # per-point radii: the candidate pairs are pruned by the largest radius, so sweep the buffer
+    # in levels of radii within a factor of 2 (each pruned by its own largest) and join the hits
+    for rows in _radius_levels(rad):
+        b = b_all if rows is None else tuple(v[rows] for v in b_all)
+        r = None if rad is None else (rad if rows is None else rad[rows])
+        eps_max = float(radius) if r is None else float(r.max())
+        if need is None:
+            order, lo, hi, owner = _all_segments(a, b, eps_max, axis is None)
+        else:
+            order, lo, hi, owner = _windowed_segments(a, b, eps_max, axis is None, need.to(device), increment, count)
+        part = _accumulate(torch.stack(a), torch.stack(b)[:, order], None if r is None else r[order], eps_max,
+                           lo, hi, owner, increment, count)
+        hits = part if hits is None else hits | part
     return hits if need is None else hits & need
+
+
+def _radius_levels(rad: torch.Tensor | None):
+    """Row sets of radii within a factor of 2 of each other (``[None]``: all rows, one level).
+
+    Split only where it pays: a point's candidate pairs grow with the square of the pruning
+    radius (the (z, r) window), so the levels must bring that sum below 60 % of one sweep's.
+    """
+    if rad is None or float(rad.max()) <= 2 * float(rad.min()):
+        return [None]
+    level = torch.floor(torch.log2(rad / rad.min())).long()
+    rows = [(level == v).nonzero().flatten() for v in torch.unique(level).tolist()]
+    split = sum(r.numel() * float(rad[r].max()) ** 2 for r in rows)
+    return rows if split < 0.6 * rad.numel() * float(rad.max()) ** 2 else [None]
 
 
 def _all_segments(a, b, eps_max, planar):

@@ -71,7 +71,7 @@ def test_radii_over_a_wide_range_are_swept_in_levels_and_stay_exact():
     buf = torch.rand(1500, 3, generator=g, dtype=torch.float64) * 2 - 1
     tests = buf[torch.randint(1500, (150,), generator=g)] + 0.01
     radius = 0.005 * torch.exp(torch.rand(1500, generator=g, dtype=torch.float64) * math.log(30.0))
-    assert len(_radius_levels(radius)) >= 4
+    assert len(_radius_levels(radius, planar=False)) >= 4
     inc = 0.034
     count = math.ceil(2 * math.pi / inc)
     ax = torch.tensor([1.0, 2.0, 3.0], dtype=torch.float64) / math.sqrt(14.0)

@@ -89,7 +89,7 @@ def sweep_hits(
     hits = None
     # per-point radii: the candidate pairs are pruned by the largest radius, so sweep the buffer
     # in levels of radii within a factor of 2 (each pruned by its own largest) and join the hits
-    for rows in _radius_levels(rad):
+    for rows in _radius_levels(rad, axis is None):
         b = b_all if rows is None else tuple(v[rows] for v in b_all)
         r = None if rad is None else (rad if rows is None else rad[rows])
         eps_max = float(radius) if r is None else float(r.max())
@@ -103,18 +103,20 @@ def sweep_hits(
     return hits if need is None else hits & need
 
 
-def _radius_levels(rad: torch.Tensor | None):
+def _radius_levels(rad: torch.Tensor | None, planar: bool):
     """Row sets of radii within a factor of 2 of each other (``[None]``: all rows, one level).
 
-    Split only where it pays: a point's candidate pairs grow with the square of the pruning
-    radius (the (z, r) window), so the levels must bring that sum below 60 % of one sweep's.
+    Split only where it pays: a point's candidate pairs grow with the pruning radius (2-D: the
+    r window) or its square (3-D: the (z, r) window), so the levels must bring that sum below
+    60 % of one sweep's.
     """
     if rad is None or float(rad.max()) <= 2 * float(rad.min()):
         return [None]
     level = torch.floor(torch.log2(rad / rad.min())).long()
     rows = [(level == v).nonzero().flatten() for v in torch.unique(level).tolist()]
-    split = sum(r.numel() * float(rad[r].max()) ** 2 for r in rows)
-    return rows if split < 0.6 * rad.numel() * float(rad.max()) ** 2 else [None]
+    power = 1 if planar else 2
+    split = sum(r.numel() * float(rad[r].max()) ** power for r in rows)
+    return rows if split < 0.6 * rad.numel() * float(rad.max()) ** power else [None]
 
 
 def _all_segments(a, b, eps_max, planar):

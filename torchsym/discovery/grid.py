@@ -71,7 +71,7 @@ class BallGrid:
         self.eps = float(self.radius.max()) if self.radius is not None else float(epsilon)
         self.eps_lo = float(self.radius.min()) if self.radius is not None else self.eps
         self.buffer = buffer
-        self.dim = d = buffer.shape[1]
+        self.dim = buffer.shape[1]
         lo, hi = buffer.min(dim=0).values, buffer.max(dim=0).values
         self._lookup(buffer, lo, hi)
         self.columns = Columns(buffer, self.eps)

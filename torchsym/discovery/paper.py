@@ -12,7 +12,14 @@ from .candidates import Family, grid_count
 from .grid import BallGrid
 from .membership import scaled_nn_distance
 from .report import SymmetryReport
-from .scoring import describe_elements, fixed_family, grid_family, point_sample, representatives, sweep_family
+from .scoring import (
+    describe_elements,
+    fixed_family,
+    grid_family,
+    point_sample,
+    representatives,
+    sweep_family,
+)
 
 __all__ = ["PAPER_DEFAULTS", "paper_discover"]
 

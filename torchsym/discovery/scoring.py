@@ -14,7 +14,7 @@ from .grid import HIT, MAYBE
 from .report import FamilyResult
 from .sweep import sweep_hits
 
-__all__ = ["sweep_family", "grid_family", "family_result", "fixed_family", "representatives", "describe_elements", "point_sample"]
+__all__ = ["sweep_family", "grid_family", "fixed_family", "representatives", "describe_elements", "point_sample"]
 
 _SAMPLE = 2000  # buffer points a report keeps for its figures
 

@@ -31,6 +31,7 @@ from ..transforms import perpendicular
 __all__ = ["sweep_hits", "angle_grid"]
 
 _PAIR_BUDGET = 1 << 22
+_DENSE = 40  # pairs per window above which finer cells pay (7500-point half-balls: 7 and 220)
 
 
 def angle_grid(increment: float, count: int, *, dtype=torch.float64, device=None) -> torch.Tensor:
@@ -96,7 +97,12 @@ def sweep_hits(
         if need is None:
             order, lo, hi, owner = _all_segments(a, b, eps_max, axis is None)
         else:
-            order, lo, hi, owner = _windowed_segments(a, b, eps_max, axis is None, need.to(device), increment, count)
+            # cells of eps first; where they hold many points per window (a dense buffer), the
+            # finer eps / 2 cells cut more pairs than their extra windows cost
+            seg = _windowed_segments(a, b, eps_max, axis is None, need.to(device), increment, count, 1)
+            if int((seg[2] - seg[1]).clamp_min(0).sum()) > _DENSE * max(1, seg[1].numel()):
+                seg = _windowed_segments(a, b, eps_max, axis is None, need.to(device), increment, count, 2)
+            order, lo, hi, owner = seg
         part = _accumulate(torch.stack(a), torch.stack(b)[:, order], None if r is None else r[order], eps_max,
                            lo, hi, owner, increment, count)
         hits = part if hits is None else hits | part
@@ -144,10 +150,10 @@ def _all_segments(a, b, eps_max, planar):
     return order, lo, hi, owner
 
 
-def _windowed_segments(a, b, eps_max, planar, need, increment, count):
+def _windowed_segments(a, b, eps_max, planar, need, increment, count, split):
     """The candidate pairs whose arc can reach an angle ``need`` asks for.
 
-    The buffer is sorted by (z bin, r bin, azimuth), bins of ``eps / 2``. A pair's arc is
+    The buffer is sorted by (z bin, r bin, azimuth), bins of ``eps / split``. A pair's arc is
     centred at ``phi_b - phi_a``; in a (z, r) cell at (z, r)-distance ``gap`` from the test its
     half-width is at most ``2 asin(sqrt(eps^2 - gap^2) / (2 sqrt(r_a r_min)))`` (from
     ``|R a - b|^2 = dr^2 + dz^2 + 4 r_a r_b sin^2(d / 2)``, with ``r_min`` the least ``r_b`` of the
@@ -159,7 +165,7 @@ def _windowed_segments(a, b, eps_max, planar, need, increment, count):
     (ra, pa, za), (rb, pb, zb) = a, b
     device, n_tests = ra.device, ra.shape[0]
     two_pi = 2 * math.pi
-    bin_w = eps_max / 2
+    bin_w = eps_max / split
     zbin_b, rbin_b = torch.floor(zb / bin_w), torch.floor(rb / bin_w)
     z0 = float(zbin_b.min()) - 3
     n_r = float(rbin_b.max()) + 4
@@ -184,9 +190,10 @@ def _windowed_segments(a, b, eps_max, planar, need, increment, count):
     run_lo = k_lo.double() * increment
     run_hi = k_hi.double() * increment
 
-    # (z, r) cells near each test: 5 x 5 bins (5 in 2-D), those within eps of (z_a, r_a), each
-    # with its own widest arc: 4 r_a r_b sin^2(d / 2) <= eps^2 - gap^2, r_b >= max(cell, r_a - eps)
-    offs = torch.arange(-2, 3, device=device, dtype=ra.dtype)
+    # (z, r) cells near each test: (2 split + 1)^2 bins (2 split + 1 in 2-D), those within eps of
+    # (z_a, r_a), each with its own widest arc: 4 r_a r_b sin^2(d / 2) <= eps^2 - gap^2, with
+    # r_b >= max(cell, r_a - eps)
+    offs = torch.arange(-split, split + 1, device=device, dtype=ra.dtype)
     if planar:
         dz, dr = torch.zeros_like(offs), offs
     else:

@@ -40,9 +40,14 @@ def test_points_on_the_axis_are_hits_at_every_angle():
 @pytest.mark.parametrize("per_point", [False, True], ids=["fixed-eps", "per-point-radius"])
 @pytest.mark.parametrize("axis", [None, (0.0, 0.0, 1.0), (1.0, 2.0, 3.0)], ids=["2d", "z", "oblique"])
 @pytest.mark.parametrize("share", [0.02, 0.3, 0.9])
-def test_windowed_sweep_equals_the_full_sweep_where_asked(axis, per_point, share):
+@pytest.mark.parametrize("cells", ["eps", "eps/2"])
+def test_windowed_sweep_equals_the_full_sweep_where_asked(axis, per_point, share, cells, monkeypatch):
     # `need` restricts the pairs to those whose arc can reach a wanted angle: the answer at the
-    # wanted angles must not change, whatever the pattern (sparse, dense, wrapping past angle 0)
+    # wanted angles must not change, whatever the pattern (sparse, dense, wrapping past angle 0),
+    # with either cell size of the windows (chosen by density; forced here)
+    import torchsym.discovery.sweep as sweep
+
+    monkeypatch.setattr(sweep, "_DENSE", math.inf if cells == "eps" else 0.0)
     g = torch.Generator().manual_seed(1)
     d = 2 if axis is None else 3
     buf = torch.rand(2000, d, generator=g, dtype=torch.float64) * 2 - 1

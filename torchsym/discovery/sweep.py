@@ -31,7 +31,8 @@ from ..transforms import perpendicular
 __all__ = ["sweep_hits", "angle_grid"]
 
 _PAIR_BUDGET = 1 << 22
-_DENSE = 40  # pairs per window above which finer cells pay (7500-point half-balls: 7 and 220)
+_DENSE = 100  # estimated points per eps-cell window above which eps / 2 cells pay (the estimate
+# runs 3-4x the pairs formed: 25 and 150 on the 7500-point half-balls of radius 0.5 and 0.25)
 
 
 def angle_grid(increment: float, count: int, *, dtype=torch.float64, device=None) -> torch.Tensor:
@@ -97,12 +98,8 @@ def sweep_hits(
         if need is None:
             order, lo, hi, owner = _all_segments(a, b, eps_max, axis is None)
         else:
-            # cells of eps first; where they hold many points per window (a dense buffer), the
-            # finer eps / 2 cells cut more pairs than their extra windows cost
-            seg = _windowed_segments(a, b, eps_max, axis is None, need.to(device), increment, count, 1)
-            if int((seg[2] - seg[1]).clamp_min(0).sum()) > _DENSE * max(1, seg[1].numel()):
-                seg = _windowed_segments(a, b, eps_max, axis is None, need.to(device), increment, count, 2)
-            order, lo, hi, owner = seg
+            order, lo, hi, owner = _windowed_segments(a, b, eps_max, axis is None, need.to(device), increment,
+                                                      count)
         part = _accumulate(torch.stack(a), torch.stack(b)[:, order], None if r is None else r[order], eps_max,
                            lo, hi, owner, increment, count)
         hits = part if hits is None else hits | part
@@ -150,10 +147,11 @@ def _all_segments(a, b, eps_max, planar):
     return order, lo, hi, owner
 
 
-def _windowed_segments(a, b, eps_max, planar, need, increment, count, split):
+def _windowed_segments(a, b, eps_max, planar, need, increment, count):
     """The candidate pairs whose arc can reach an angle ``need`` asks for.
 
-    The buffer is sorted by (z bin, r bin, azimuth), bins of ``eps / split``. A pair's arc is
+    The buffer is sorted by (z bin, r bin, azimuth), bins of ``eps`` (``eps / 2`` on a dense
+    buffer, see below). A pair's arc is
     centred at ``phi_b - phi_a``; in a (z, r) cell at (z, r)-distance ``gap`` from the test its
     half-width is at most ``2 asin(sqrt(eps^2 - gap^2) / (2 sqrt(r_a r_min)))`` (from
     ``|R a - b|^2 = dr^2 + dz^2 + 4 r_a r_b sin^2(d / 2)``, with ``r_min`` the least ``r_b`` of the
@@ -161,18 +159,13 @@ def _windowed_segments(a, b, eps_max, planar, need, increment, count, split):
     points with azimuth in ``phi_a + [k1 inc - arc, k2 inc + arc]`` matter: one contiguous range
     of the sorted buffer per (run, cell). Runs of one test closer than twice its widest arc are
     merged first, so that windows do not overlap and no pair is formed twice.
-    """
-    (ra, pa, za), (rb, pb, zb) = a, b
-    device, n_tests = ra.device, ra.shape[0]
-    two_pi = 2 * math.pi
-    bin_w = eps_max / split
-    zbin_b, rbin_b = torch.floor(zb / bin_w), torch.floor(rb / bin_w)
-    z0 = float(zbin_b.min()) - 3
-    n_r = float(rbin_b.max()) + 4
-    n_z = float(zbin_b.max()) - z0 + 4
-    key_b = ((zbin_b - z0) * n_r + rbin_b).double() * 8 + (pb.double() + math.pi)
-    key_b, order = torch.sort(key_b)
 
+    Finer cells give tighter windows but more of them: the ``eps / 2`` cells are used where the
+    ``eps`` cells' windows would hold over ``_DENSE`` points on average (estimated from the points
+    per cell, spread evenly in azimuth, before the buffer is sorted).
+    """
+    ra, pb = a[0], b[1]
+    device, n_tests = ra.device, ra.shape[0]
     # runs of wanted angles per test, in one pass: where need switches on and off
     pad = torch.zeros(n_tests, 1, dtype=torch.bool, device=device)
     flips = torch.cat([pad, need, pad], 1)
@@ -186,10 +179,29 @@ def _windowed_segments(a, b, eps_max, planar, need, increment, count, split):
     new[1:] = (run_t[1:] != run_t[:-1]) | ((k_lo[1:] - k_hi[:-1]).double() * increment > 2 * widest[run_t[1:]])
     head = new.nonzero().flatten()
     tail = torch.cat([head[1:] - 1, head.new_tensor([new.numel() - 1])]) if head.numel() else head
-    run_t, k_lo, k_hi = run_t[head], k_lo[head], k_hi[tail]
-    run_lo = k_lo.double() * increment
-    run_hi = k_hi.double() * increment
+    runs = run_t[head], k_lo[head].double() * increment, k_hi[tail].double() * increment
 
+    cell_b, lo_key, hi_key, owner, load = _windows(a, b, eps_max, planar, runs, 1)
+    if load > _DENSE * max(1, lo_key.numel()):
+        cell_b, lo_key, hi_key, owner, _ = _windows(a, b, eps_max, planar, runs, 2)
+    key_b, order = torch.sort(cell_b * 8 + (pb.double() + math.pi))  # keys: cell * 8 + (phi + pi)
+    lo = torch.searchsorted(key_b, lo_key.contiguous(), side="left")
+    hi = torch.searchsorted(key_b, hi_key.contiguous(), side="right")
+    return order, lo, hi, owner
+
+
+def _windows(a, b, eps_max, planar, runs, split):
+    """Key ranges of the azimuth windows per (run, cell), cells of ``eps / split``; and the
+    expected number of pairs they hold (``load``)."""
+    (ra, pa, za), (rb, _, zb) = a, b
+    run_t, run_lo, run_hi = runs
+    device, two_pi = ra.device, 2 * math.pi
+    bin_w = eps_max / split
+    zbin_b, rbin_b = torch.floor(zb / bin_w), torch.floor(rb / bin_w)
+    z0 = float(zbin_b.min()) - split - 1
+    n_r = float(rbin_b.max()) + 2 * split
+    n_z = float(zbin_b.max()) - z0 + 2 * split
+    cell_b = ((zbin_b - z0) * n_r + rbin_b).double()
     # (z, r) cells near each test: (2 split + 1)^2 bins (2 split + 1 in 2-D), those within eps of
     # (z_a, r_a), each with its own widest arc: 4 r_a r_b sin^2(d / 2) <= eps^2 - gap^2, with
     # r_b >= max(cell, r_a - eps)
@@ -214,7 +226,10 @@ def _windowed_segments(a, b, eps_max, planar, need, increment, count, split):
     lo_ang = (run_lo[:, None] - arc[run_t])[c_ok]
     length = (run_hi[:, None] + arc[run_t])[c_ok] - lo_ang
     seg_t = run_t[:, None].expand_as(c_ok)[c_ok]
-    base = cell[run_t][c_ok] * 8 + math.pi  # keys are cell * 8 + (phi + pi)
+    seg_cell = cell[run_t][c_ok]
+    per_cell = torch.bincount(cell_b.long(), minlength=int(n_z * n_r))
+    load = float((per_cell[seg_cell.long()].double() * length.clamp(0, two_pi)).sum()) / two_pi
+    base = seg_cell * 8 + math.pi
     first = torch.remainder(pa[seg_t].double() + lo_ang + math.pi, two_pi) - math.pi
     last = first + length
     every = length >= two_pi
@@ -224,10 +239,7 @@ def _windowed_segments(a, b, eps_max, planar, need, increment, count, split):
     lo_key = torch.cat([base + a1, base - math.pi])
     hi_key = torch.cat([base + b1, base + b2])
     keep = (hi_key >= lo_key) & (length >= 0).repeat(2)
-    owner = seg_t.repeat(2)[keep]
-    lo = torch.searchsorted(key_b, lo_key[keep].contiguous(), side="left")
-    hi = torch.searchsorted(key_b, hi_key[keep].contiguous(), side="right")
-    return order, lo, hi, owner
+    return cell_b, lo_key[keep], hi_key[keep], seg_t.repeat(2)[keep], load
 
 
 def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):

@@ -1,6 +1,7 @@
 """Exact "is there a buffer point within epsilon?" for many queries, through uniform grids.
 
-A *fine* grid (cell side ``epsilon / (3 sqrt(d))``) settles almost every query with one lookup:
+A *fine* grid (cell side ``epsilon / (3 sqrt(d))``, coarser where that would be far more cells
+than points) settles almost every query with one lookup:
 from the occupied cells, two separable min-plus passes (a distance transform on the cell
 lattice) mark
 

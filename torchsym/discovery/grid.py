@@ -83,7 +83,7 @@ class BallGrid:
         d = self.dim
         for m in _RESOLUTIONS:
             h = self.eps / (m * math.sqrt(d)) * (1 - 1e-7)
-            reach = m * d + 1  # > epsilon / h + 1: no offset beyond it matters
+            reach = int(1 + self.eps / h)  # no offset beyond it reaches within epsilon (near stencil)
             origin = lo - (reach + 1) * h
             shape = torch.floor((hi - origin) / h).long() + reach + 2
             budget = _MAX_CELLS[m] if m == 1 else min(_MAX_CELLS[m], max(1 << 16, _CELLS_PER_POINT * len(buffer)))

@@ -535,3 +535,22 @@ def test_octahedral_constructor():
     assert (Group.octahedral().name, Group.octahedral().order) == ("Oh", 48)
     rot = Group.octahedral(full=False)
     assert (rot.name, rot.order) == ("O", 24) and rot.is_subgroup_of(Group.octahedral())
+
+
+def test_batched_membership_agrees_with_contains():
+    # the group assembly filters whole batches with _contains_all: it must say what contains says
+    g = torch.Generator().manual_seed(0)
+    z = torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64)
+    mirror_z = torch.diag(torch.tensor([1.0, 1.0, -1.0], dtype=torch.float64))
+    mirror_y = torch.diag(torch.tensor([1.0, -1.0, 1.0], dtype=torch.float64))
+    groups = [Group.continuous(axis=z, dim=3), Group.continuous(axis=z, extra=torch.stack([mirror_z, mirror_y]), dim=3),
+              Group.continuous(dim=2, extra=torch.diag(torch.tensor([1.0, -1.0], dtype=torch.float64))[None]),
+              Group.from_matrices(torch.stack([mirror_y, mirror_z]))]
+    for grp in groups:
+        d = grp.dim
+        els = grp.discretize(8).elements if not grp.is_finite else grp.elements
+        mats = torch.cat([torch.linalg.qr(torch.randn(100, d, d, generator=g, dtype=torch.float64))[0], els, -els,
+                          els + 1e-3])  # the last: near elements, not orthogonal
+        batched = grp._contains_all(mats, atol=1e-6)
+        assert batched.tolist() == [grp.contains(m, atol=1e-6) for m in mats]
+        assert 0 < int(batched.sum()) < mats.shape[0]

@@ -159,9 +159,8 @@ def _coset_representative(axis: torch.Tensor, image: float, det: float) -> torch
 def _verify(group: Group, test: Callable[[torch.Tensor], torch.Tensor], threshold: float, known: Group | None,
             strict: bool) -> bool:
     els = group.elements if group.is_finite else group.discretize(_CHECK_ORDER).elements
-    if known is not None:
-        keep = [i for i in range(els.shape[0]) if not known.contains(els[i], atol=1e-6)]
-        els = els[keep]
+    if known is not None:  # only the elements the group built so far lacks need a test
+        els = els[~known._contains_all(els, atol=1e-6)]
     # in small batches, stopping at the first failure: a wrong trial often closes to a large group
     for start in range(0, els.shape[0], 8):
         conf = test(els[start : start + 8])

@@ -789,6 +789,22 @@ class Group:
                 return True
         return False
 
+    def _contains_all(self, matrices: torch.Tensor, atol: float) -> torch.Tensor:
+        """:meth:`contains` for a ``(K, d, d)`` batch at once, ``(K,)`` bool (internal: no checks)."""
+        m = matrices.to(_DTYPE)
+        if self.is_finite:
+            return _match(m, self._elements)[1] <= atol
+        eye = torch.eye(self._dim, dtype=_DTYPE)
+        ok = (m.transpose(1, 2) @ m - eye).abs().amax((1, 2)) <= atol
+        found = torch.zeros(m.shape[0], dtype=torch.bool)
+        for h in self._reps:
+            r = m @ h.T
+            hit = torch.linalg.det(r) > 0
+            if self._dim == 3:
+                hit &= (r @ self._axis - self._axis).abs().amax(1) <= atol
+            found |= hit
+        return ok & found
+
     def index_of(self, matrix, atol: float = 1e-4) -> int:
         """Index of ``matrix`` in :attr:`elements`; ``ValueError`` if it is not an element."""
         atol = _check_atol(atol)

@@ -38,3 +38,20 @@ def test_soft_confidence_ranks_true_symmetry_above_false_one():
     mats = rotation_2d(torch.tensor([math.pi / 2, math.pi / 4]))
     conf = torchsym.soft_confidence(pts, mats, 0.05)
     assert float(conf[0]) > float(conf[1]) + 0.1
+
+
+def test_kernel_weights_through_the_index_are_the_soft_confidence():
+    # refinement and the axis check score through ScaledNearest: the same numbers as the scan
+    from torchsym.discovery.nearest import ScaledNearest
+    from torchsym.discovery.soft import kernel_weights
+
+    g = torch.Generator().manual_seed(4)
+    buf = torch.rand(1500, 3, generator=g, dtype=torch.float64)
+    scale = 0.02 + 0.05 * torch.rand(1500, generator=g, dtype=torch.float64)
+    tests = buf[:300]
+    mats = torch.linalg.qr(torch.randn(5, 3, 3, generator=g, dtype=torch.float64))[0]
+    w, idx = kernel_weights(ScaledNearest(buf, scale), mats, tests)
+    assert torch.allclose(w.mean(dim=1), torchsym.soft_confidence(buf, mats, scale, tests=tests), rtol=1e-10, atol=1e-12)
+    moved = torch.einsum("kij,tj->kti", mats, tests)
+    scan = (torch.cdist(moved.reshape(-1, 3), buf) / scale).min(dim=1).values.reshape(5, -1)
+    assert torch.allclose((moved - buf[idx]).norm(dim=-1) / scale[idx], scan, rtol=1e-9)

@@ -11,9 +11,10 @@ from ..transforms import describe_matrix, perpendicular, rotation_3d
 from .assemble import assemble_group
 from .calibration import KNN, Calibration, calibrate, decision_threshold
 from .candidates import Family, grid_count, planar_families, spatial_families, symmetry_axis
+from .nearest import ScaledNearest
 from .report import FamilyResult, SymmetryReport
 from .scoring import describe_elements, point_sample, representatives, sweep_family
-from .soft import refine, soft_confidence
+from .soft import kernel_weights, refine
 
 __all__ = ["calibrated_discover"]
 
@@ -164,9 +165,11 @@ def _refine_axis(axis: torch.Tensor, cal: Calibration, step: float) -> torch.Ten
         return old
     angles = torch.tensor([math.pi / 2, math.pi, 3 * math.pi / 2], dtype=torch.float64)
 
-    def score(u):
+    nearest = ScaledNearest(ref, scale)
+
+    def score(u):  # the mean soft confidence of the three turns
         mats = rotation_3d(u.to(ref.device).expand(3, 3), angles.to(ref.device))
-        return float(soft_confidence(ref, mats, scale, tests=tests).mean())
+        return float(kernel_weights(nearest, mats, tests)[0].mean())
 
     return new if score(new) > score(old) else old
 

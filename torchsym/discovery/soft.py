@@ -7,7 +7,7 @@ import torch
 from .membership import scaled_nn_distance
 from .nearest import ScaledNearest
 
-__all__ = ["soft_confidence", "refine"]
+__all__ = ["soft_confidence", "refine", "kernel_weights"]
 
 
 def soft_confidence(points, matrices, scale, *, tests=None) -> torch.Tensor:
@@ -53,6 +53,15 @@ def soft_confidence(points, matrices, scale, *, tests=None) -> torch.Tensor:
     return conf[0] if single else conf
 
 
+def kernel_weights(nearest: ScaledNearest, matrices: torch.Tensor, tests: torch.Tensor):
+    """Each test's kernel weight ``exp(-q^2 / 2)`` under each matrix, ``(K, T)``, and the index of
+    its nearest buffer point, ``(K, T)``: the terms of :func:`soft_confidence` (its mean over
+    the tests), through a prepared :class:`~.nearest.ScaledNearest` (exact, no gradient)."""
+    moved = torch.einsum("kij,tj->kti", matrices.to(tests.dtype), tests)
+    q, idx = nearest(moved.reshape(-1, moved.shape[-1]))
+    return torch.exp(-0.5 * q * q).reshape(moved.shape[:2]), idx.reshape(moved.shape[:2])
+
+
 def refine(matrices: torch.Tensor, buffer: torch.Tensor, tests: torch.Tensor, scale, *,
            steps: int = 12) -> torch.Tensor:
     r"""Move each matrix to a local maximum of :func:`soft_confidence`.
@@ -79,9 +88,8 @@ def refine(matrices: torch.Tensor, buffer: torch.Tensor, tests: torch.Tensor, sc
     nearest = ScaledNearest(buffer, scale)  # every step asks the same index
 
     def weights(m):  # each test's kernel weight and nearest point, (K, T) and (K, T, d)
-        moved = torch.einsum("kij,tj->kti", m, tests)
-        q, idx = nearest(moved.reshape(-1, moved.shape[-1]))
-        return torch.exp(-0.5 * q * q).reshape(m.shape[0], -1), buffer[idx].reshape(moved.shape)
+        w, idx = kernel_weights(nearest, m, tests)
+        return w, buffer[idx]
 
     w, b = weights(m)
     best = w.mean(dim=1)  # soft_confidence(buffer, m, scale, tests=tests)

@@ -18,6 +18,12 @@ arc; they are found by sorting the buffer once and bisecting.
 Other families reuse the same sweep on pre-transformed test points: a reflection across the
 line at angle :math:`\\theta/2` is :math:`R_\\theta F`, so sweeping the points :math:`F a` covers
 every mirror line at once (likewise rotoreflections and mirror planes that contain :math:`u`).
+
+With a ``need`` mask (the (test, angle) entries a lookup grid could not settle, see
+:mod:`~torchsym.discovery.grid`), only the pairs whose arc can reach a wanted entry are formed:
+azimuth windows per run of wanted angles in a buffer sorted by (z, r, azimuth) cells
+(:func:`_windowed_segments`). With per-point radii the buffer is swept in levels of similar
+radius where that prunes more pairs (:func:`_radius_levels`).
 """
 
 from __future__ import annotations

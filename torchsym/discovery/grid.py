@@ -22,7 +22,7 @@ import math
 
 import torch
 
-from .membership import scaled_nn_distance
+from .membership import radius_levels, scaled_nn_distance, segment_pairs
 
 __all__ = ["BallGrid", "Columns", "RadiusGrid", "MISS", "MAYBE", "HIT"]
 
@@ -36,7 +36,6 @@ _RESOLUTIONS = (3, 2, 1)
 _MAX_CELLS = {3: 1 << 22, 2: 1 << 22, 1: 1 << 24}
 _CELLS_PER_POINT = 64
 _FAR = 10_000  # "no occupied cell in reach", in squared cells: above every bound (< 28) plus 3 weights
-_PAIR_BUDGET = 1 << 22
 
 
 def _lattice_min(f: torch.Tensor, weights: dict[int, int]) -> torch.Tensor:
@@ -179,20 +178,7 @@ class Columns:
         hi = torch.searchsorted(self.keys, (base + z_max).reshape(-1), side="right")
         lengths = torch.where(valid.reshape(-1), hi - lo, 0)
         owner = torch.arange(q.shape[0], device=q.device).repeat_interleave(cols.shape[1])
-        cum = torch.cumsum(lengths, 0).cpu()
-        start, n = 0, lengths.shape[0]
-        while start < n:
-            done = int(cum[start - 1]) if start > 0 else 0
-            stop = int(torch.searchsorted(cum, torch.tensor(done + _PAIR_BUDGET, dtype=cum.dtype), side="right"))
-            stop = min(max(stop, start + 1), n)
-            ln = lengths[start:stop]
-            total = int(ln.sum())
-            if total:
-                qi = owner[start:stop].repeat_interleave(ln)
-                bi = torch.repeat_interleave(lo[start:stop] - (torch.cumsum(ln, 0) - ln), ln) \
-                    + torch.arange(total, device=q.device)
-                yield qi, bi
-            start = stop
+        yield from segment_pairs(owner, lo, lengths)
 
 
 class RadiusGrid:
@@ -206,10 +192,8 @@ class RadiusGrid:
     def __init__(self, buffer: torch.Tensor, radius: torch.Tensor):
         if radius.shape != buffer.shape[:1] or bool((radius <= 0).any()):
             raise ValueError("radius must be positive, one per buffer point")
-        level = torch.floor(torch.log2(radius / radius.min())).long()
         self.levels = []
-        for value in torch.unique(level).tolist():
-            rows = (level == value).nonzero().flatten()
+        for rows in radius_levels(radius):
             pts, rad = buffer[rows], radius[rows]
             try:
                 self.levels.append(BallGrid(pts, rad).hits)

@@ -11,9 +11,29 @@ from __future__ import annotations
 
 import torch
 
-__all__ = ["scaled_nn_distance", "knn_distance"]
+__all__ = ["scaled_nn_distance", "nearest_scan", "knn_distance", "radius_levels", "segment_pairs"]
 
 _PAIR_BUDGET = 1 << 22  # distance entries per chunk (~16 MB in float32)
+
+
+def nearest_scan(queries: torch.Tensor, buffer: torch.Tensor, radius) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(M, d) -> (min_b |q - b| / radius[b], argmin_b)``, each ``(M,)``, by a full chunked scan
+    (no gradient)."""
+    per_point = isinstance(radius, torch.Tensor) and radius.dim() == 1
+    chunk = max(1, _PAIR_BUDGET // max(1, buffer.shape[0]))
+    values, index = [], []
+    with torch.no_grad():
+        for start in range(0, queries.shape[0], chunk):
+            dist = torch.cdist(queries[start : start + chunk].detach(), buffer)
+            if per_point:
+                dist = dist / radius
+            best = dist.min(dim=1)
+            values.append(best.values)
+            index.append(best.indices)
+    if not values:
+        return queries.new_zeros(0), torch.zeros(0, dtype=torch.long, device=queries.device)
+    res = torch.cat(values)
+    return (res if per_point else res / radius), torch.cat(index)
 
 
 def scaled_nn_distance(queries: torch.Tensor, buffer: torch.Tensor, radius) -> torch.Tensor:
@@ -29,27 +49,11 @@ def scaled_nn_distance(queries: torch.Tensor, buffer: torch.Tensor, radius) -> t
     """
     shape = queries.shape[:-1]
     q = queries.reshape(-1, queries.shape[-1])
-    per_point = isinstance(radius, torch.Tensor) and radius.dim() == 1
-    chunk = max(1, _PAIR_BUDGET // max(1, buffer.shape[0]))
-    values, index = [], []
-    with torch.no_grad():
-        for start in range(0, q.shape[0], chunk):
-            dist = torch.cdist(q[start : start + chunk].detach(), buffer)
-            if per_point:
-                dist = dist / radius
-            best = dist.min(dim=1)
-            values.append(best.values)
-            index.append(best.indices)
-    if not values:
-        return q.new_zeros(shape)
-    if q.requires_grad:  # differentiate through each query's nearest point only: cheap, exact a.e.
-        idx = torch.cat(index)
+    res, idx = nearest_scan(q, buffer, radius)
+    if q.requires_grad and q.shape[0]:  # differentiate through each query's nearest point only
         res = (q - buffer[idx]).norm(dim=-1)
+        per_point = isinstance(radius, torch.Tensor) and radius.dim() == 1
         res = res / radius[idx] if per_point else res / radius
-    else:
-        res = torch.cat(values)
-        if not per_point:
-            res = res / radius
     return res.reshape(shape)
 
 
@@ -63,3 +67,27 @@ def knn_distance(points: torch.Tensor, k: int) -> torch.Tensor:
         dist = torch.cdist(points[start : start + chunk], points)
         out.append(dist.topk(k + 1, dim=1, largest=False).values[:, k])
     return torch.cat(out)
+
+
+def radius_levels(radius: torch.Tensor) -> list[torch.Tensor]:
+    """Row sets of per-point radii within a factor of 2 of each other (levels of ``log2``)."""
+    level = torch.floor(torch.log2(radius / radius.min())).long()
+    return [(level == v).nonzero().flatten() for v in torch.unique(level).tolist()]
+
+
+def segment_pairs(owner: torch.Tensor, lo: torch.Tensor, lengths: torch.Tensor, budget: int = _PAIR_BUDGET):
+    """Expand segments ``(owner[s], lo[s] : lo[s] + lengths[s])`` into ``(owner index, index)``
+    pairs, yielded in chunks of at most ``budget`` pairs (a longer single segment is one chunk)."""
+    cum = torch.cumsum(lengths, 0).cpu()
+    start, n = 0, lengths.shape[0]
+    while start < n:
+        done = int(cum[start - 1]) if start > 0 else 0
+        stop = int(torch.searchsorted(cum, torch.tensor(done + budget, dtype=cum.dtype), side="right"))
+        stop = min(max(stop, start + 1), n)
+        ln = lengths[start:stop]
+        total = int(ln.sum())
+        if total:
+            yield (owner[start:stop].repeat_interleave(ln),
+                   torch.repeat_interleave(lo[start:stop] - (torch.cumsum(ln, 0) - ln), ln)
+                   + torch.arange(total, device=lo.device))
+        start = stop

@@ -15,11 +15,11 @@ import math
 import torch
 
 from .grid import Columns
+from .membership import nearest_scan
 
 __all__ = ["ScaledNearest"]
 
 _REACH = 1.0  # in units of the largest scale (2: 5.5 ms against 2.2 ms in the case above)
-_PAIR_BUDGET = 1 << 22
 
 
 class ScaledNearest:
@@ -53,16 +53,6 @@ class ScaledNearest:
             index[qi[hit]] = self.columns.order[bi[hit]]
         far = (best > _REACH**2).nonzero().flatten()  # the candidates may have missed its nearest point
         if far.numel():
-            d, i = self._scan(q[far])
+            d, i = nearest_scan(q[far], self.buffer, self.scale)
             best[far], index[far] = d * d, i
         return best.sqrt(), index
-
-    def _scan(self, q: torch.Tensor):
-        chunk = max(1, _PAIR_BUDGET // max(1, self.buffer.shape[0]))
-        values, indices = [], []
-        for start in range(0, q.shape[0], chunk):
-            dist = torch.cdist(q[start : start + chunk], self.buffer) / self.scale
-            low = dist.min(dim=1)
-            values.append(low.values)
-            indices.append(low.indices)
-        return torch.cat(values), torch.cat(indices)

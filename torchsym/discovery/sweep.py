@@ -33,10 +33,10 @@ import math
 import torch
 
 from ..transforms import perpendicular
+from .membership import radius_levels, segment_pairs
 
 __all__ = ["sweep_hits", "angle_grid"]
 
-_PAIR_BUDGET = 1 << 22
 _DENSE = 100  # estimated points per eps-cell window above which eps / 2 cells pay (the estimate
 # runs 3-4x the pairs formed: 25 and 150 on the 7500-point half-balls of radius 0.5 and 0.25)
 
@@ -93,6 +93,7 @@ def sweep_hits(
     per_point = isinstance(radius, torch.Tensor) and radius.dim() == 1
     rad = radius.to(device=device, dtype=work) if per_point else None
     a = _cylindrical(tests, axis)
+    a_rows = torch.stack(a)
     b_all = _cylindrical(buffer, axis)
     hits = None
     # per-point radii: the candidate pairs are pruned by the largest radius, so sweep the buffer
@@ -106,7 +107,7 @@ def sweep_hits(
         else:
             order, lo, hi, owner = _windowed_segments(a, b, eps_max, axis is None, need.to(device), increment,
                                                       count)
-        part = _accumulate(torch.stack(a), torch.stack(b)[:, order], None if r is None else r[order], eps_max,
+        part = _accumulate(a_rows, torch.stack(b)[:, order], None if r is None else r[order], eps_max,
                            lo, hi, owner, increment, count)
         hits = part if hits is None else hits | part
     return hits if need is None else hits & need
@@ -121,8 +122,7 @@ def _radius_levels(rad: torch.Tensor | None, planar: bool):
     """
     if rad is None or float(rad.max()) <= 2 * float(rad.min()):
         return [None]
-    level = torch.floor(torch.log2(rad / rad.min())).long()
-    rows = [(level == v).nonzero().flatten() for v in torch.unique(level).tolist()]
+    rows = radius_levels(rad)
     power = 1 if planar else 2
     split = sum(r.numel() * float(rad[r].max()) ** power for r in rows)
     return rows if split < 0.6 * rad.numel() * float(rad.max()) ** power else [None]
@@ -258,24 +258,7 @@ def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):
     width = 2 * count + 1
     diff = torch.zeros(n_tests * width, dtype=torch.int32, device=device)
     two_pi = 2 * math.pi
-    # chunk the segments so that each chunk holds at most _PAIR_BUDGET pairs
-    cum = torch.cumsum(lengths, 0).cpu()
-    n_all = lengths.shape[0]
-    bounds, start = [], 0
-    while start < n_all:
-        base = int(cum[start - 1]) if start > 0 else 0
-        stop = int(torch.searchsorted(cum, torch.tensor(base + _PAIR_BUDGET, dtype=cum.dtype), side="right"))
-        stop = max(stop, start + 1)
-        bounds.append((start, min(stop, n_all)))
-        start = stop
-    for s, e in bounds:
-        ln = lengths[s:e]
-        total = int(ln.sum())
-        if total == 0:
-            continue
-        ti = torch.repeat_interleave(owner[s:e], ln)
-        bi = torch.repeat_interleave(lo[s:e] - (torch.cumsum(ln, 0) - ln), ln) + torch.arange(total, device=device)
-
+    for ti, bi in segment_pairs(owner, lo, lengths):
         (r1, p1, z1), (r2, p2, z2) = a.index_select(1, ti), b.index_select(1, bi)
         eps2 = (rad[bi] ** 2) if rad is not None else eps_max**2
         num = r1 * r1 + r2 * r2 + (z1 - z2) ** 2 - eps2

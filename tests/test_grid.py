@@ -5,6 +5,7 @@ import math
 import pytest
 import torch
 
+import torchsym.discovery.grid as grid_module
 from torchsym.discovery.grid import HIT, MAYBE, MISS, BallGrid, RadiusGrid
 from torchsym.discovery.membership import scaled_nn_distance
 from torchsym.discovery.nearest import ScaledNearest
@@ -31,9 +32,14 @@ def _queries(buf, seed=1):
 
 @pytest.mark.parametrize("d", [2, 3])
 @pytest.mark.parametrize("kind", ["uniform", "clusters"])
-def test_lookup_answers_are_sound_and_exact_answers_equal_brute_force(d, kind):
+@pytest.mark.parametrize("fineness", [None, 6, 9])
+def test_lookup_answers_are_sound_and_exact_answers_equal_brute_force(d, kind, fineness, monkeypatch):
+    if fineness is not None:  # finer cells: larger squared offsets, int16 lattices from m = 9
+        monkeypatch.setattr(grid_module, "_RESOLUTIONS", (fineness,))
+        monkeypatch.setattr(grid_module, "_MAX_CELLS", {fineness: 1 << 24})
+        monkeypatch.setattr(grid_module, "_CELLS_PER_POINT", 1 << 12)
     buf = _cloud(d, kind)
-    eps = 0.1
+    eps = 0.1 if fineness is None else 0.4
     grid = BallGrid(buf, eps)
     q = _queries(buf)
     truth = scaled_nn_distance(q, buf, eps) <= 1

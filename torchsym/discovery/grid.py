@@ -22,7 +22,7 @@ import math
 
 import torch
 
-from .membership import radius_levels, scaled_nn_distance, segment_pairs
+from .membership import radius_levels, scaled_nn_distance, segment_pairs, sort_keys
 
 __all__ = ["BallGrid", "Columns", "RadiusGrid", "MISS", "MAYBE", "HIT"]
 
@@ -35,13 +35,14 @@ MISS, MAYBE, HIT = 0, 1, 2
 _RESOLUTIONS = (3, 2, 1)
 _MAX_CELLS = {3: 1 << 22, 2: 1 << 22, 1: 1 << 24}
 _CELLS_PER_POINT = 64
-_FAR = 10_000  # "no occupied cell in reach", in squared cells: above every bound (< 28) plus 3 weights
+def _lattice_min(f: torch.Tensor, weights: dict[int, int], far: int) -> torch.Tensor:
+    """``min_o f[x + o] + sum_i w(o_i)`` over offsets ``|o_i| <= max(weights)``: one pass per axis.
 
-
-def _lattice_min(f: torch.Tensor, weights: dict[int, int]) -> torch.Tensor:
-    """``min_o f[x + o] + sum_i w(o_i)`` over offsets ``|o_i| <= max(weights)``: one pass per axis."""
+    Values are saturated at ``far`` ("out of reach") after each pass, so that ``far`` plus any
+    weight fits ``f``'s small integer dtype.
+    """
     if 0 not in weights:  # not even the zero offset is allowed
-        return torch.full_like(f, _FAR)
+        return torch.full_like(f, far)
     for dim in range(f.dim()):
         n = f.shape[dim]
         out = f + weights[0]  # the zero offset has its weight too
@@ -51,7 +52,7 @@ def _lattice_min(f: torch.Tensor, weights: dict[int, int]) -> torch.Tensor:
             src = f.narrow(dim, max(k, 0), n - abs(k)) + w
             dst = out.narrow(dim, max(-k, 0), n - abs(k))
             torch.minimum(dst, src, out=dst)
-        f = out
+        f = out.clamp_max_(far)
     return f
 
 
@@ -91,27 +92,41 @@ class BallGrid:
         else:
             raise ValueError("grid too fine for this epsilon")
         coords = torch.floor((buffer - origin) / h).long()
-        # squared offsets in cells, small integers: int16 halves the memory traffic of float32
-        occ = torch.full(shape.tolist(), _FAR, dtype=torch.int16, device=buffer.device)
-        occ[tuple(coords.T)] = 0
         # offsets o in units of h: every point of cell c is within epsilon of every point of c + o
         # iff sum_i (|o_i| + 1)^2 <= (eps / h)^2; some point is iff sum_i max(|o_i| - 1, 0)^2 <= it
         bound, sure_bound = (self.eps / h) ** 2, (self.eps_lo / h) ** 2
+        # squared offsets in cells, small integers saturated just above the bound: uint8 (a quarter
+        # of float32's memory traffic) while far + the largest weight fits
+        far = int(bound) + 1
+        dtype = torch.uint8 if 2 * far <= 255 else torch.int16
+        occ = torch.full(shape.tolist(), far, dtype=dtype, device=buffer.device)
+        occ[tuple(coords.T)] = 0
         span = range(-reach, reach + 1)
         sure = _lattice_min(occ, {k: (abs(k) + 1) ** 2 for k in span
-                                  if (abs(k) + 1) ** 2 <= sure_bound}) <= sure_bound
+                                  if (abs(k) + 1) ** 2 <= sure_bound}, far) <= sure_bound
         near = _lattice_min(occ, {k: max(abs(k) - 1, 0) ** 2 for k in span
-                                  if max(abs(k) - 1, 0) ** 2 <= bound}) <= bound
-        self.state = torch.where(sure, HIT, torch.where(near, MAYBE, MISS)).to(torch.uint8).reshape(-1)
+                                  if max(abs(k) - 1, 0) ** 2 <= bound}, far) <= bound
+        state = torch.where(sure, HIT, torch.where(near, MAYBE, MISS)).to(torch.uint8)
+        # the outermost layer of cells is more than reach * h > epsilon from every buffer point:
+        # a true miss, whatever the (conservative) lattice bound said. A query outside the grid
+        # is clamped onto that layer, so classify needs no inside test
+        for dim in range(d):
+            state.narrow(dim, 0, 1).fill_(MISS)
+            state.narrow(dim, int(shape[dim]) - 1, 1).fill_(MISS)
+        self.state = state.reshape(-1)
         self.h, self.origin, self.shape = h, origin, shape
         self.strides = torch.tensor([int(torch.prod(shape[i + 1 :])) for i in range(d)], device=buffer.device)
+        dtype = buffer.dtype
+        self._scale, self._shift = 1 / h, (-origin / h).to(dtype)
+        self._top, self._bottom = (shape - 1).to(dtype), torch.zeros(d, dtype=dtype, device=buffer.device)
+        self._strides = self.strides.to(dtype)
 
     def classify(self, queries: torch.Tensor) -> torch.Tensor:
         """``(..., d) -> (...)`` uint8: :data:`HIT`, :data:`MISS`, or :data:`MAYBE` (check exactly)."""
-        coords = ((queries.to(self.buffer.dtype) - self.origin) / self.h).floor_()
-        inside = ((coords >= 0) & (coords < self.shape.to(coords.dtype))).all(dim=-1)
-        cell = coords @ self.strides.to(coords.dtype)  # exact: fewer than 2^24 cells
-        return torch.where(inside, self.state[cell.long().clamp_(0, self.state.numel() - 1)], MISS)
+        coords = torch.add(self._shift, queries.to(self.buffer.dtype), alpha=self._scale).floor_()
+        coords = torch.clamp(coords, min=self._bottom, max=self._top)
+        cell = coords @ self._strides  # exact: fewer than 2^24 cells
+        return self.state[cell.long()]
 
     def hits(self, queries: torch.Tensor) -> torch.Tensor:
         """``(..., d) -> (...)`` bool: some buffer point within epsilon of the query."""
@@ -152,7 +167,7 @@ class Columns:
         self.z_lo = float(lo[-1]) - 2 * reach
         self.z_span = float(hi[-1] - lo[-1]) + 4 * reach + 1.0
         col = (torch.floor((buffer[:, : d - 1] - self.origin) / reach).long() * self.strides).sum(-1)
-        self.keys, self.order = torch.sort(col.double() * self.z_span + (buffer[:, -1].double() - self.z_lo))
+        self.keys, self.order = sort_keys(col.double() * self.z_span + (buffer[:, -1].double() - self.z_lo))
         self.points = buffer[self.order]
         self.offsets = torch.stack(torch.meshgrid(*[torch.arange(-1, 2, device=buffer.device)] * (d - 1),
                                                   indexing="ij"), -1).reshape(-1, d - 1)

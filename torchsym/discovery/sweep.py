@@ -33,7 +33,7 @@ import math
 import torch
 
 from ..transforms import perpendicular
-from .membership import radius_levels, segment_pairs
+from .membership import radius_levels, segment_pairs, sort_keys
 
 __all__ = ["sweep_hits", "angle_grid"]
 
@@ -146,7 +146,7 @@ def _all_segments(a, b, eps_max, planar):
         zbin_a = torch.floor(za / bin_w)[:, None] + offsets
         seg_lo_key = zbin_a * span + (ra - eps_max)[:, None]
         seg_hi_key = zbin_a * span + (ra + eps_max)[:, None]
-    key_b, order = torch.sort(key_b)
+    key_b, order = sort_keys(key_b)
     lo = torch.searchsorted(key_b, seg_lo_key.reshape(-1).contiguous(), side="left")
     hi = torch.searchsorted(key_b, seg_hi_key.reshape(-1).contiguous(), side="right")
     owner = torch.arange(ra.shape[0], device=ra.device).repeat_interleave(seg_lo_key.shape[1])
@@ -190,7 +190,7 @@ def _windowed_segments(a, b, eps_max, planar, need, increment, count):
     cell_b, lo_key, hi_key, owner, load = _windows(a, b, eps_max, planar, runs, 1)
     if load > _DENSE * max(1, lo_key.numel()):
         cell_b, lo_key, hi_key, owner, _ = _windows(a, b, eps_max, planar, runs, 2)
-    key_b, order = torch.sort(cell_b * 8 + (pb.double() + math.pi))  # keys: cell * 8 + (phi + pi)
+    key_b, order = sort_keys(cell_b * 8 + (pb.double() + math.pi))  # keys: cell * 8 + (phi + pi)
     lo = torch.searchsorted(key_b, lo_key.contiguous(), side="left")
     hi = torch.searchsorted(key_b, hi_key.contiguous(), side="right")
     return order, lo, hi, owner
@@ -257,24 +257,25 @@ def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):
     lengths = (hi - lo).clamp_min(0)
     width = 2 * count + 1
     diff = torch.zeros(n_tests * width, dtype=torch.int32, device=device)
-    two_pi = 2 * math.pi
+    period = 2 * math.pi / increment  # the circle, in grid steps
+    # per point, not per pair: azimuths in grid steps, r^2 (minus the squared radius on the buffer's side)
+    eps2 = rad * rad if rad is not None else eps_max**2
+    a = torch.stack([a[0], a[1] / increment, a[2], a[0] * a[0]])
+    b = torch.stack([2 * b[0], b[1] / increment, b[2], b[0] * b[0] - eps2])
     for ti, bi in segment_pairs(owner, lo, lengths):
-        (r1, p1, z1), (r2, p2, z2) = a.index_select(1, ti), b.index_select(1, bi)
-        eps2 = (rad[bi] ** 2) if rad is not None else eps_max**2
-        num = r1 * r1 + r2 * r2 + (z1 - z2) ** 2 - eps2
-        den = 2 * r1 * r2
-        # branch-free: each pair adds one range [k0, k1) on a doubled circle (0 to 4 pi, folded
-        # below); pairs with no arc get an empty range, a whole-circle arc gets [0, count)
-        cos_a = torch.where(den > 0, num / den.clamp_min(1e-30), torch.where(num <= 0, -2.0, 2.0))
-        alpha = torch.acos(cos_a.clamp(-1.0, 1.0))
-        arc_lo = torch.remainder(p2 - p1 - alpha, two_pi)
-        arc_hi = arc_lo + 2 * alpha
-        # slots 0..count-1 hold the grid angles, slots count+j the angles 2 pi + j * increment
-        k0 = torch.ceil(arc_lo / increment).clamp_max(count)
-        k1 = torch.where(arc_hi < two_pi, torch.floor(arc_hi / increment) + 1,
-                         count + torch.floor((arc_hi - two_pi) / increment) + 1).clamp(max=2 * count)
-        k0 = torch.where(cos_a <= -1, 0.0, k0)
-        k1 = torch.where(cos_a <= -1, float(count), torch.where(cos_a > 1, k0, torch.maximum(k1, k0)))
+        (r1, u1, z1, s1), (r2x2, u2, z2, s2) = a.index_select(1, ti), b.index_select(1, bi)
+        dz = z1 - z2
+        # cos(alpha) = (r1^2 + r2^2 + dz^2 - eps^2) / (2 r1 r2); a radius of 0 gives +-inf (no arc /
+        # the whole circle) or 0 / 0 (exactly eps away at every angle: the whole circle)
+        cos_a = torch.nan_to_num((s1 + s2 + dz * dz) / (r1 * r2x2), nan=-2.0, posinf=2.0, neginf=-2.0)
+        half = torch.acos(cos_a.clamp(-1.0, 1.0)) / increment
+        # branch-free: each pair adds one range [k0, k1) of slots on a doubled circle (folded
+        # below: slots 0..count-1 hold the grid angles, slots count+j the angles 2 pi + j * increment)
+        arc_lo = torch.remainder(u2 - u1 - half, period)
+        arc_hi = arc_lo + 2 * half
+        k0 = torch.ceil(arc_lo).clamp_max(count)
+        k1 = torch.floor(arc_hi + (arc_hi >= period) * (count - period)) + 1
+        k1 = torch.where(cos_a <= -1, k0 + count, torch.where(cos_a > 1, k0, k1)).clamp(max=2 * count)
         rows = ti * width
         ones = torch.ones_like(rows, dtype=torch.int32)
         diff.index_add_(0, torch.cat([rows + k0.long(), rows + k1.long()]), torch.cat([ones, -ones]))

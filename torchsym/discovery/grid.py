@@ -103,10 +103,10 @@ class BallGrid:
         occ[tuple(coords.T)] = 0
         span = range(-reach, reach + 1)
         sure = _lattice_min(occ, {k: (abs(k) + 1) ** 2 for k in span
-                                  if (abs(k) + 1) ** 2 <= sure_bound}, far) <= sure_bound
+                                  if (abs(k) + 1) ** 2 <= sure_bound}, far) <= int(sure_bound)
         near = _lattice_min(occ, {k: max(abs(k) - 1, 0) ** 2 for k in span
-                                  if max(abs(k) - 1, 0) ** 2 <= bound}, far) <= bound
-        state = torch.where(sure, HIT, torch.where(near, MAYBE, MISS)).to(torch.uint8)
+                                  if max(abs(k) - 1, 0) ** 2 <= bound}, far) <= int(bound)  # integers
+        state = near.to(torch.uint8) + sure.to(torch.uint8)  # MISS 0, MAYBE 1, HIT 2 (a sure hit is near)
         # the outermost layer of cells is more than reach * h > epsilon from every buffer point:
         # a true miss, whatever the (conservative) lattice bound said. A query outside the grid
         # is clamped onto that layer, so classify needs no inside test

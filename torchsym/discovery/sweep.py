@@ -268,14 +268,18 @@ def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):
         # cos(alpha) = (r1^2 + r2^2 + dz^2 - eps^2) / (2 r1 r2); a radius of 0 gives +-inf (no arc /
         # the whole circle) or 0 / 0 (exactly eps away at every angle: the whole circle)
         cos_a = torch.nan_to_num((s1 + s2 + dz * dz) / (r1 * r2x2), nan=-2.0, posinf=2.0, neginf=-2.0)
-        half = torch.acos(cos_a.clamp(-1.0, 1.0)) / increment
+        # half-width in grid steps; negative for a pair with no arc (cos > 1), which then ends
+        # with an empty range below (torch.where is several times slower than arithmetic here)
+        half = torch.acos(cos_a.clamp(-1.0, 1.0)) / increment - (cos_a - 1).clamp_min(0)
         # branch-free: each pair adds one range [k0, k1) of slots on a doubled circle (folded
-        # below: slots 0..count-1 hold the grid angles, slots count+j the angles 2 pi + j * increment)
+        # below: slots 0..count-1 hold the grid angles, slots count+j the angles 2 pi + j * increment;
+        # an angle covered twice is still one hit)
         arc_lo = torch.remainder(u2 - u1 - half, period)
         arc_hi = arc_lo + 2 * half
         k0 = torch.ceil(arc_lo).clamp_max(count)
         k1 = torch.floor(arc_hi + (arc_hi >= period) * (count - period)) + 1
-        k1 = torch.where(cos_a <= -1, k0 + count, torch.where(cos_a > 1, k0, k1)).clamp(max=2 * count)
+        # at least [k0, k0): nothing; the whole circle (cos <= -1) at least [k0, k0 + count)
+        k1 = torch.maximum(k1, torch.add(k0, (cos_a <= -1).to(k0.dtype), alpha=count)).clamp_max_(2 * count)
         rows = ti * width
         ones = torch.ones_like(rows, dtype=torch.int32)
         diff.index_add_(0, torch.cat([rows + k0.long(), rows + k1.long()]), torch.cat([ones, -ones]))

@@ -116,17 +116,23 @@ class BallGrid:
         self.state = state.reshape(-1)
         self.h, self.origin, self.shape = h, origin, shape
         self.strides = torch.tensor([int(torch.prod(shape[i + 1 :])) for i in range(d)], device=buffer.device)
-        dtype = buffer.dtype
-        self._scale, self._shift = 1 / h, (-origin / h).to(dtype)
-        self._top, self._bottom = (shape - 1).to(dtype), torch.zeros(d, dtype=dtype, device=buffer.device)
-        self._strides = self.strides.to(dtype)
+        # per axis, as Python numbers: scalar arithmetic on one coordinate plane at a time is
+        # several times faster here than broadcasting (d,)-tensors over (..., d) queries
+        self._scale = 1 / h
+        self._axes = [(float(-origin[i] / h), float(shape[i] - 1), float(self.strides[i])) for i in range(d)]
 
     def classify(self, queries: torch.Tensor) -> torch.Tensor:
         """``(..., d) -> (...)`` uint8: :data:`HIT`, :data:`MISS`, or :data:`MAYBE` (check exactly)."""
-        coords = torch.add(self._shift, queries.to(self.buffer.dtype), alpha=self._scale).floor_()
-        coords = torch.clamp(coords, min=self._bottom, max=self._top)
-        cell = coords @ self._strides  # exact: fewer than 2^24 cells
-        return self.state[cell.long()]
+        return self.classify_planes(queries.to(self.buffer.dtype).unbind(-1))
+
+    def classify_planes(self, planes) -> torch.Tensor:
+        """:meth:`classify` for queries given as ``d`` coordinate tensors of one shape (or a
+        ``(d, ...)`` tensor), the layout a batched rotation produces most cheaply."""
+        cell = None
+        for plane, (shift, top, stride) in zip(planes, self._axes):
+            c = (plane.to(self.buffer.dtype) * self._scale + shift).floor_().clamp_(0, top)
+            cell = c * stride if cell is None else cell.add_(c, alpha=stride)  # exact: < 2^24 cells
+        return self.state.index_select(0, cell.long().reshape(-1)).reshape(cell.shape)
 
     def hits(self, queries: torch.Tensor) -> torch.Tensor:
         """``(..., d) -> (...)`` bool: some buffer point within epsilon of the query."""

@@ -38,8 +38,8 @@ def grid_family(fam: Family, tests, buffer, grid, increment, count) -> FamilyRes
     windowed sweep the rest (``grid`` a :class:`~.grid.BallGrid` of ``buffer``)."""
     params = torch.arange(count, dtype=torch.float64, device=fam.pre.device) * increment
     pre = tests @ fam.pre.to(tests.dtype).T
-    moved = torch.einsum("kij,tj->tki", fam.rotations(params).to(tests.dtype), pre)
-    state = grid.classify(moved)
+    moved = torch.einsum("kij,tj->itk", fam.rotations(params).to(tests.dtype), pre)  # (d, T, count)
+    state = grid.classify_planes(moved)
     need = state == MAYBE
     hits = state == HIT
     if bool(need.any()):

@@ -228,11 +228,16 @@ def _windows(a, b, eps_max, planar, runs, split):
     cell = ((zc - z0) * n_r + rc).double()  # (T, C)
 
     # azimuth windows of buffer points per (run, cell): phi_a + [lo - arc, hi + arc], split at pi
-    c_ok = ok[run_t]
-    lo_ang = (run_lo[:, None] - arc[run_t])[c_ok]
-    length = (run_hi[:, None] + arc[run_t])[c_ok] - lo_ang
-    seg_t = run_t[:, None].expand_as(c_ok)[c_ok]
-    seg_cell = cell[run_t][c_ok]
+    # (the (run, cell) pairs by index: one nonzero, not a boolean mask per array)
+    n_c = ok.shape[1]
+    pick = ok[run_t].reshape(-1).nonzero().squeeze(1)
+    seg_run = torch.div(pick, n_c, rounding_mode="floor")
+    seg_t = run_t[seg_run]
+    flat = seg_t * n_c + (pick - seg_run * n_c)  # (test, cell)
+    seg_arc = arc.reshape(-1)[flat]
+    lo_ang = run_lo[seg_run] - seg_arc
+    length = run_hi[seg_run] - run_lo[seg_run] + 2 * seg_arc
+    seg_cell = cell.reshape(-1)[flat]
     per_cell = torch.bincount(cell_b.long(), minlength=int(n_z * n_r))
     load = float((per_cell[seg_cell.long()].double() * length.clamp(0, two_pi)).sum()) / two_pi
     base = seg_cell * 8 + math.pi
@@ -244,8 +249,8 @@ def _windows(a, b, eps_max, planar, runs, split):
     b2 = torch.where(every | (last <= math.pi), -2 * math.pi, last - two_pi)  # the wrapped part
     lo_key = torch.cat([base + a1, base - math.pi])
     hi_key = torch.cat([base + b1, base + b2])
-    keep = (hi_key >= lo_key) & (length >= 0).repeat(2)
-    return cell_b, lo_key[keep], hi_key[keep], seg_t.repeat(2)[keep], load
+    keep = (hi_key >= lo_key).nonzero().squeeze(1)
+    return cell_b, lo_key[keep], hi_key[keep], torch.cat([seg_t, seg_t])[keep], load
 
 
 def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):

@@ -161,12 +161,15 @@ def _verify(group: Group, test: Callable[[torch.Tensor], torch.Tensor], threshol
     els = group.elements if group.is_finite else group.discretize(_CHECK_ORDER).elements
     if known is not None:  # only the elements the group built so far lacks need a test
         els = els[~known._contains_all(els, atol=1e-6)]
-    # in small batches, stopping at the first failure: a wrong trial often closes to a large group
-    for start in range(0, els.shape[0], 8):
-        conf = test(els[start : start + 8])
+    # in batches of 8, 16, 32, ..., stopping at the first failure: a wrong trial often closes to
+    # a large group, and a right one pays few calls
+    start, size = 0, 8
+    while start < els.shape[0]:
+        conf = test(els[start : start + size])
         ok = (conf > threshold) if strict else (conf >= threshold)
         if not bool(ok.all()):
             return False
+        start, size = start + size, 2 * size
     return True
 
 

@@ -148,12 +148,12 @@ class BallGrid:
     def exact(self, q: torch.Tensor) -> torch.Tensor:
         """``(M, d) -> (M,)`` bool, point by point against the candidates of :class:`Columns`
         (valid for any query)."""
-        result = torch.zeros(q.shape[0], dtype=torch.bool, device=q.device)
+        found = torch.zeros(q.shape[0], dtype=torch.int32, device=q.device)
+        planes = q.T.contiguous()
         for qi, bi in self.columns.pairs(q):
-            limit = self.eps**2 if self.sorted_sq_radius is None else self.sorted_sq_radius[bi]
-            close = ((q[qi] - self.columns.points[bi]) ** 2).sum(-1) <= limit
-            result.index_fill_(0, qi[close], True)
-        return result
+            limit = self.eps**2 if self.sorted_sq_radius is None else self.sorted_sq_radius.index_select(0, bi)
+            found.index_add_(0, qi, (self.columns.sq_distance(planes, qi, bi) <= limit).to(torch.int32))
+        return found > 0
 
 
 class Columns:
@@ -175,8 +175,18 @@ class Columns:
         col = (torch.floor((buffer[:, : d - 1] - self.origin) / reach).long() * self.strides).sum(-1)
         self.keys, self.order = sort_keys(col.double() * self.z_span + (buffer[:, -1].double() - self.z_lo))
         self.points = buffer[self.order]
+        self.planes = self.points.T.contiguous()  # (d, N): a coordinate gathers contiguously
         self.offsets = torch.stack(torch.meshgrid(*[torch.arange(-1, 2, device=buffer.device)] * (d - 1),
                                                   indexing="ij"), -1).reshape(-1, d - 1)
+
+    def sq_distance(self, planes: torch.Tensor, qi: torch.Tensor, bi: torch.Tensor) -> torch.Tensor:
+        """``|q[qi] - points[bi]|^2`` for queries given as ``(d, M)`` planes (``q.T``), one
+        coordinate at a time (``index_select`` on a plane: several times faster than row indexing)."""
+        out = None
+        for i in range(self.dim):
+            diff = planes[i].index_select(0, qi) - self.planes[i].index_select(0, bi)
+            out = diff * diff if out is None else out.addcmul_(diff, diff)
+        return out
 
     def pairs(self, q: torch.Tensor):
         """Yield ``(query index, sorted-buffer index)`` chunks covering every buffer point within

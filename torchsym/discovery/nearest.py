@@ -42,9 +42,10 @@ class ScaledNearest:
         m = q.shape[0]
         best = torch.full((m,), math.inf, dtype=q.dtype, device=q.device)
         chunks = []
+        planes = q.T.contiguous()
         for qi, bi in self.columns.pairs(q):
-            inv = self.inv_sq[bi] if self.per_point else self.inv_sq
-            v = ((q[qi] - self.columns.points[bi]) ** 2).sum(-1) * inv
+            inv = self.inv_sq.index_select(0, bi) if self.per_point else self.inv_sq
+            v = self.columns.sq_distance(planes, qi, bi) * inv
             best.scatter_reduce_(0, qi, v, "amin")
             chunks.append((qi, bi, v))
         index = torch.zeros(m, dtype=torch.long, device=q.device)

@@ -38,20 +38,22 @@ def grid_family(fam: Family, tests, buffer, grid, increment, count) -> FamilyRes
     windowed sweep the rest (``grid`` a :class:`~.grid.BallGrid` of ``buffer``)."""
     params = torch.arange(count, dtype=torch.float64, device=fam.pre.device) * increment
     pre = tests @ fam.pre.to(tests.dtype).T
-    moved = torch.einsum("kij,tj->itk", fam.rotations(params).to(tests.dtype), pre)  # (d, T, count)
+    rotations = fam.rotations(params)
+    moved = torch.einsum("kij,tj->itk", rotations.to(tests.dtype), pre)  # (d, T, count)
     state = grid.classify_planes(moved)
     need = state == MAYBE
     hits = state == HIT
     if bool(need.any()):
         hits |= sweep_hits(pre, buffer, fam.axis, increment, count, grid.eps, need=need)
-    return family_result(fam, hits, increment, count)
+    return family_result(fam, hits, increment, count, rotations @ fam.pre)
 
 
-def family_result(fam: Family, hits: torch.Tensor, increment, count) -> FamilyResult:
-    """``(T, count)`` hits of a family's grid angles -> its :class:`FamilyResult`."""
+def family_result(fam: Family, hits: torch.Tensor, increment, count, mats=None) -> FamilyResult:
+    """``(T, count)`` hits of a family's grid angles -> its :class:`FamilyResult` (``mats``:
+    the members' matrices, when the caller has them)."""
     params = torch.arange(count, dtype=torch.float64) * increment
     conf = hits.double().mean(dim=0).cpu()
-    mats = fam.matrices(params.to(fam.pre.device)).cpu()
+    mats = (fam.matrices(params.to(fam.pre.device)) if mats is None else mats).cpu()
     return FamilyResult(fam.name, fam.kind, params, mats, conf, torch.zeros(count, dtype=torch.bool),
                         fam.describe(params.to(fam.pre.device)))
 

@@ -288,5 +288,6 @@ def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):
         rows = ti * width
         ones = torch.ones_like(rows, dtype=torch.int32)
         diff.index_add_(0, torch.cat([rows + k0.long(), rows + k1.long()]), torch.cat([ones, -ones]))
-    run = torch.cumsum(diff.view(n_tests, width), dim=1)
+    # int32 out: torch's default promotion of an int32 cumsum to int64 runs ~30x slower here
+    run = torch.cumsum(diff.view(n_tests, width), dim=1, dtype=torch.int32)
     return (run[:, :count] + run[:, count : 2 * count]) > 0

@@ -134,6 +134,23 @@ class BallGrid:
             cell = c * stride if cell is None else cell.add_(c, alpha=stride)  # exact: < 2^24 cells
         return self.state.index_select(0, cell.long().reshape(-1)).reshape(cell.shape)
 
+    def classify_images(self, mats: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+        """``(K, d, d)`` maps and ``(T, d)`` points -> ``(T, K)`` states of ``mats[k] @ points[t]``.
+
+        One matrix product gives every image's grid coordinates (the cell scale and origin folded
+        into it), laid out ``(T, d, K)`` so that each coordinate plane is read contiguously.
+        """
+        dtype = self.buffer.dtype
+        k, d = mats.shape[0], self.dim
+        w = mats.to(dtype).permute(2, 1, 0).reshape(d, d * k) * self._scale  # w[j, i k + m] = mats[m, i, j]
+        shift = torch.tensor([a[0] for a in self._axes], dtype=dtype, device=w.device).repeat_interleave(k)
+        coords = torch.addmm(shift, points.to(dtype), w).view(points.shape[0], d, k)
+        cell = None
+        for i, (_, top, stride) in enumerate(self._axes):
+            c = coords[:, i].floor_().clamp_(0, top)
+            cell = c * stride if cell is None else cell.add_(c, alpha=stride)
+        return self.state.index_select(0, cell.long().reshape(-1)).reshape(cell.shape)
+
     def hits(self, queries: torch.Tensor) -> torch.Tensor:
         """``(..., d) -> (...)`` bool: some buffer point within epsilon of the query."""
         shape = queries.shape[:-1]

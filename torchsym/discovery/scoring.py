@@ -39,8 +39,7 @@ def grid_family(fam: Family, tests, buffer, grid, increment, count) -> FamilyRes
     params = torch.arange(count, dtype=torch.float64, device=fam.pre.device) * increment
     pre = tests @ fam.pre.to(tests.dtype).T
     rotations = fam.rotations(params)
-    moved = torch.einsum("kij,tj->itk", rotations.to(tests.dtype), pre)  # (d, T, count)
-    state = grid.classify_planes(moved)
+    state = grid.classify_images(rotations, pre)  # (T, count)
     need = state == MAYBE
     hits = state == HIT
     if bool(need.any()):

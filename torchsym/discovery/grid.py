@@ -143,11 +143,10 @@ class BallGrid:
         dtype = self.buffer.dtype
         k, d = mats.shape[0], self.dim
         w = mats.to(dtype).permute(2, 1, 0).reshape(d, d * k) * self._scale  # w[j, i k + m] = mats[m, i, j]
-        shift = torch.tensor([a[0] for a in self._axes], dtype=dtype, device=w.device).repeat_interleave(k)
-        coords = torch.addmm(shift, points.to(dtype), w).view(points.shape[0], d, k)
+        coords = (points.to(dtype) @ w).view(points.shape[0], d, k)
         cell = None
-        for i, (_, top, stride) in enumerate(self._axes):
-            c = coords[:, i].floor_().clamp_(0, top)
+        for i, (shift, top, stride) in enumerate(self._axes):
+            c = coords[:, i].add_(shift).floor_().clamp_(0, top)
             cell = c * stride if cell is None else cell.add_(c, alpha=stride)
         return self.state.index_select(0, cell.long().reshape(-1)).reshape(cell.shape)
 

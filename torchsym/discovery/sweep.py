@@ -285,9 +285,10 @@ def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):
         k1 = torch.floor(arc_hi + (arc_hi >= period) * (count - period)) + 1
         # at least [k0, k0): nothing; the whole circle (cos <= -1) at least [k0, k0 + count)
         k1 = torch.maximum(k1, torch.add(k0, (cos_a <= -1).to(k0.dtype), alpha=count)).clamp_max_(2 * count)
-        rows = ti * width
-        ones = torch.ones_like(rows, dtype=torch.int32)
-        diff.index_add_(0, torch.cat([rows + k0.long(), rows + k1.long()]), torch.cat([ones, -ones]))
+        slots = torch.stack([k0, k1]).long().add_(ti * width)  # +1 at k0, -1 at k1 in the test's row
+        sign = torch.ones(2, ti.numel(), dtype=torch.int32, device=device)
+        sign[1] = -1
+        diff.index_add_(0, slots.view(-1), sign.view(-1))
     # int32 out: torch's default promotion of an int32 cumsum to int64 runs ~30x slower here
     run = torch.cumsum(diff.view(n_tests, width), dim=1, dtype=torch.int32)
     return (run[:, :count] + run[:, count : 2 * count]) > 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import time
 
 import torch
@@ -24,6 +25,13 @@ from .scoring import (
 __all__ = ["PAPER_DEFAULTS", "paper_discover"]
 
 PAPER_DEFAULTS = {"epsilon": 0.1, "threshold": 0.5, "num_tests": 100}
+
+
+@functools.lru_cache(maxsize=2)
+def _coordinate_flips(d: int):
+    """The paper's reflections (negate one coordinate) and their descriptions, built once."""
+    flips = torch.stack([torch.diag(torch.where(torch.arange(d) == i, -1.0, 1.0)) for i in range(d)]).double()
+    return flips, tuple(describe_matrix(f) for f in flips)
 
 
 def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> SymmetryReport:
@@ -59,7 +67,7 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
         else:
             results.append((fam, grid_family(fam, draw().to(dtype), buf, grid, inc, count)))
     # reflections over each coordinate axis (2-D) / plane (3-D): negate one coordinate
-    flips = torch.stack([torch.diag(torch.where(torch.arange(d) == i, -1.0, 1.0)) for i in range(d)]).double()
+    flips, described = _coordinate_flips(d)
     tests = torch.stack([draw() for _ in range(d)])  # fresh draws per candidate, (d, T, d)
     moved = torch.einsum("kij,ktj->kti", flips.to(dtype).to(pts.device), tests.to(dtype))
     conf = within(moved).double().mean(dim=1)
@@ -67,8 +75,8 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
              ["reflection over plane yoz (x -> -x)", "reflection over plane xoz (y -> -y)",
               "reflection over plane xoy (z -> -z)"])
     for i in range(d):
-        results.append((None, fixed_family(names[i], "reflection", flips[i : i + 1], conf[i : i + 1],
-                                            [describe_matrix(flips[i])])))
+        results.append((None, fixed_family(names[i], "reflection", flips[i : i + 1].clone(), conf[i : i + 1],
+                                            [dict(described[i])])))
     for _, res in results:
         res.accepted = res.confidence > thr
     timings["test"] = time.perf_counter() - t0

@@ -8,7 +8,9 @@ variant (plain, equivariant, augment; the same hyper-parameters, ``torchsym.rl.D
 on the plain agent only) is trained for a fixed step budget from each seed. A fourth variant,
 ``equivariant-matched``, is the equivariant agent with ``equivariant_width="matched"``: hidden
 widths times ``sqrt(|G|)``, about plain's parameter count (at equal widths an equivariant layer
-has ``1/|G|`` of plain's coefficients). Measured per run:
+has ``1/|G|`` of plain's coefficients). A control, ``plain-wide`` (run only when named in
+``--variants``), is the plain agent at those widths: it tells a gain of the symmetry from a gain
+of the width. Measured per run:
 
 * steps until the evaluation return (mean over the evaluation episodes, deterministic policy)
   first reaches the threshold; a run that never does is *censored* at the budget;
@@ -52,8 +54,13 @@ AGENTS = {  # benchmark variant -> (train()'s agent, extra hyper-parameters)
     "augment": ("augment", {}),
     # the equivariant networks at sqrt(|G|) x the widths: about plain's parameter count
     "equivariant-matched": ("equivariant", {"equivariant_width": "matched"}),
+    # a capacity control: plain networks at equivariant-matched's widths (so about |G| times
+    # plain's parameters); does the matched agent gain from the symmetry or from the width?
+    "plain-wide": ("plain", {"width": "matched"}),
 }
-VARIANTS = tuple(AGENTS)
+CONTROLS = ("plain-wide",)
+"""Variants run only when named (``--variants plain-wide``); summaries list them where they ran."""
+VARIANTS = tuple(v for v in AGENTS if v not in CONTROLS)
 RESULTS = ROOT / "benchmarks" / "results" / "rl_sample_efficiency"
 
 
@@ -96,6 +103,11 @@ def run_one(out: str, env_id: str, variant: str, seed: int, task: dict) -> dict:
 
     group = Group.load(group_path(Path(out), env_id))
     agent, extra = AGENTS[variant]
+    if extra.get("width") == "matched":  # the plain agent at the matched widths
+        from torchsym.rl import DEFAULTS
+        from torchsym.rl.networks import hidden_widths
+
+        extra = {"hidden": hidden_widths(DEFAULTS[env_id]["hidden"], group.order, "matched")}
     r = train(env_id, agent, steps=task["budget"], seed=seed, out=folder, group=group,
               eval_every=task["eval_every"], eval_episodes=task["eval_episodes"], progress=False, **extra)
     result = {
@@ -277,19 +289,21 @@ def summarise(out: Path, tasks: dict[str, Task], variants, quick: bool) -> str:
         "bootstrap over seeds (< 1 is better). AUC: mean evaluation return over the budget; "
         "dAUC: median AUC - plain's (> 0 is better). ms/step: training wall-clock per env step "
         "(evaluation excluded), median over seeds, 1 torch thread per run. equivariant-matched: "
-        "the equivariant agent at sqrt(|G|) x the hidden widths (about plain's parameters).",
+        "the equivariant agent at sqrt(|G|) x the hidden widths (about plain's parameters); "
+        "plain-wide (a control, where it ran): the plain agent at those widths.",
         "",
         "| env | variant | reached | median steps | ratio vs plain [95% CI] | median AUC | "
         "dAUC vs plain [95% CI] | ms/step | params |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     summary, done = {}, 0
+    listed = list(variants) + [c for c in CONTROLS if c not in variants]  # controls where they ran
     for env_id, task in tasks.items():
         per = {}
-        for v in variants:
+        for v in listed:
             results = [r for k in range(task.seeds)
                        if (r := load_result(out, env_id, v, k, task)) is not None]
-            done += len(results)
+            done += len(results) if v in variants else 0
             if results:
                 per[v] = summarise_variant(results, task)
         if not per:
@@ -351,7 +365,8 @@ def plot_curves(path: Path, env_id: str, task: Task, per: dict) -> None:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--envs", nargs="+", default=list(TASKS), choices=list(TASKS))
-    ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
+    ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(AGENTS),
+                    help=f"default: {' '.join(VARIANTS)}; the control {' '.join(CONTROLS)} runs only when named")
     ap.add_argument("--seeds", type=int, help="seeds per env (default: 10, CartPole 20)")
     ap.add_argument("--quick", action="store_true", help="2 seeds, short budgets: a few minutes")
     ap.add_argument("--jobs", type=int, default=2, help="processes running runs (default 2)")

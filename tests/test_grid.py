@@ -7,7 +7,7 @@ import torch
 
 import torchsym.discovery.grid as grid_module
 from torchsym.discovery.grid import HIT, MAYBE, MISS, BallGrid, RadiusGrid
-from torchsym.discovery.membership import scaled_nn_distance
+from torchsym.discovery.membership import scaled_nn_distance, sort_keys
 from torchsym.discovery.nearest import ScaledNearest
 
 
@@ -101,3 +101,27 @@ def test_scaled_nearest_equals_a_full_scan(d, per_point):
     assert torch.allclose(value, low.values, rtol=1e-9, atol=1e-12)
     assert torch.allclose(dist.gather(1, index[:, None])[:, 0], low.values, rtol=1e-9, atol=1e-12)  # an argmin
     assert bool((low.values > 1).any()) and bool((low.values < 1).any())
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_the_images_of_many_maps_are_classified_as_the_points_themselves(d):
+    buf = _cloud(d, "uniform")
+    grid = BallGrid(buf, 0.1)
+    g = torch.Generator().manual_seed(4)
+    mats = torch.linalg.qr(torch.randn(40, d, d, generator=g, dtype=torch.float64))[0] * 1.5  # some images leave the grid
+    points = _queries(buf)[::7]
+    images = torch.einsum("kij,tj->tki", mats, points)
+    state = grid.classify_images(mats, points)
+    assert state.shape == (points.shape[0], 40)
+    assert torch.equal(state, grid.classify(images))
+    assert torch.equal(grid.classify_planes(images.unbind(-1)), state)
+    assert bool((state == MISS).any()) and bool((state == HIT).any())
+
+
+def test_sort_keys_is_a_sort():
+    g = torch.Generator().manual_seed(5)
+    keys = torch.randint(0, 50, (3000,), generator=g).double()  # many ties
+    values, order = sort_keys(keys)
+    assert torch.equal(values, torch.sort(keys).values)
+    assert torch.equal(keys[order], values)
+    assert torch.equal(torch.sort(order).values, torch.arange(3000))

@@ -35,6 +35,8 @@ MISS, MAYBE, HIT = 0, 1, 2
 _RESOLUTIONS = (3, 2, 1)
 _MAX_CELLS = {3: 1 << 22, 2: 1 << 22, 1: 1 << 24}
 _CELLS_PER_POINT = 64
+
+
 def _lattice_min(f: torch.Tensor, weights: dict[int, int], far: int) -> torch.Tensor:
     """``min_o f[x + o] + sum_i w(o_i)`` over offsets ``|o_i| <= max(weights)``: one pass per axis.
 
@@ -128,26 +130,25 @@ class BallGrid:
     def classify_planes(self, planes) -> torch.Tensor:
         """:meth:`classify` for queries given as ``d`` coordinate tensors of one shape (or a
         ``(d, ...)`` tensor), the layout a batched rotation produces most cheaply."""
-        cell = None
-        for plane, (shift, top, stride) in zip(planes, self._axes):
-            c = (plane.to(self.buffer.dtype) * self._scale + shift).floor_().clamp_(0, top)
-            cell = c * stride if cell is None else cell.add_(c, alpha=stride)  # exact: < 2^24 cells
-        return self.state.index_select(0, cell.long().reshape(-1)).reshape(cell.shape)
+        return self._states(plane.to(self.buffer.dtype) * self._scale for plane in planes)
 
     def classify_images(self, mats: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
         """``(K, d, d)`` maps and ``(T, d)`` points -> ``(T, K)`` states of ``mats[k] @ points[t]``.
 
-        One matrix product gives every image's grid coordinates (the cell scale and origin folded
-        into it), laid out ``(T, d, K)`` so that each coordinate plane is read contiguously.
+        One matrix product gives every image's coordinates in cells (the cell scale folded into
+        it), laid out ``(T, d, K)`` so that each coordinate plane is read contiguously.
         """
         dtype = self.buffer.dtype
         k, d = mats.shape[0], self.dim
         w = mats.to(dtype).permute(2, 1, 0).reshape(d, d * k) * self._scale  # w[j, i k + m] = mats[m, i, j]
-        coords = (points.to(dtype) @ w).view(points.shape[0], d, k)
+        return self._states((points.to(dtype) @ w).view(points.shape[0], d, k).unbind(1))
+
+    def _states(self, scaled) -> torch.Tensor:
+        """States from coordinate planes already in cell units (each a temporary: changed in place)."""
         cell = None
-        for i, (shift, top, stride) in enumerate(self._axes):
-            c = coords[:, i].add_(shift).floor_().clamp_(0, top)
-            cell = c * stride if cell is None else cell.add_(c, alpha=stride)
+        for c, (shift, top, stride) in zip(scaled, self._axes):
+            c = c.add_(shift).floor_().clamp_(0, top)
+            cell = c * stride if cell is None else cell.add_(c, alpha=stride)  # exact: < 2^24 cells
         return self.state.index_select(0, cell.long().reshape(-1)).reshape(cell.shape)
 
     def hits(self, queries: torch.Tensor) -> torch.Tensor:

@@ -49,6 +49,8 @@ def test_lookup_answers_are_sound_and_exact_answers_equal_brute_force(d, kind, f
     assert bool((state == MAYBE).any()) and bool((state == HIT).any()) and bool((state == MISS).any())
     assert torch.equal(grid.hits(q), truth)
     assert torch.equal(grid.exact(q), truth)  # the point-by-point check holds for any query
+    monkeypatch.setattr(grid_module, "_COLUMNS_PER_POINT", -1)  # slabs by bisection
+    assert torch.equal(BallGrid(buf, eps).exact(q), truth)
 
 
 def test_a_dense_buffer_is_mostly_settled_by_the_lookup():
@@ -90,7 +92,10 @@ def test_per_point_radii_equal_brute_force(d):
 
 @pytest.mark.parametrize("d", [2, 3])
 @pytest.mark.parametrize("per_point", [False, True], ids=["fixed-scale", "per-point-scale"])
-def test_scaled_nearest_equals_a_full_scan(d, per_point):
+@pytest.mark.parametrize("slabs", ["table", "bisection"])
+def test_scaled_nearest_equals_a_full_scan(d, per_point, slabs, monkeypatch):
+    if slabs == "bisection":  # the column index's path for far more columns than points
+        monkeypatch.setattr(grid_module, "_COLUMNS_PER_POINT", -1)
     buf = _cloud(d, "clusters")
     g = torch.Generator().manual_seed(3)
     scale = 0.02 + 0.1 * torch.rand(buf.shape[0], generator=g, dtype=torch.float64) if per_point else 0.05

@@ -35,6 +35,7 @@ MISS, MAYBE, HIT = 0, 1, 2
 _RESOLUTIONS = (3, 2, 1)
 _MAX_CELLS = {3: 1 << 22, 2: 1 << 22, 1: 1 << 24}
 _CELLS_PER_POINT = 64
+_COLUMNS_PER_POINT = 16  # beyond it the column index bisects instead of keeping a slice table
 
 
 def _lattice_min(f: torch.Tensor, weights: dict[int, int], far: int) -> torch.Tensor:
@@ -177,7 +178,7 @@ class Columns:
     """The buffer sorted into columns (cells of side ``reach`` in the first ``d - 1``
     coordinates, sorted by the last one inside each), for the candidates within ``reach`` of a
     query: in each of its ``3^(d-1)`` neighbouring columns, the slab of the last coordinate
-    that the ``reach``-ball leaves there, one bisection each."""
+    that the ``reach``-ball leaves there, found by two table lookups."""
 
     def __init__(self, buffer: torch.Tensor, reach: float):
         d = self.dim = buffer.shape[1]
@@ -190,8 +191,23 @@ class Columns:
         self.z_lo = float(lo[-1]) - 2 * reach
         self.z_span = float(hi[-1] - lo[-1]) + 4 * reach + 1.0
         col = (torch.floor((buffer[:, : d - 1] - self.origin) / reach).long() * self.strides).sum(-1)
-        self.keys, self.order = sort_keys(col.double() * self.z_span + (buffer[:, -1].double() - self.z_lo))
+        z = buffer[:, -1].double() - self.z_lo
+        self.keys, self.order = sort_keys(col.double() * self.z_span + z)
         self.points = buffer[self.order]
+        # slabs by table, not bisection: each column's z range cut into `buckets` equal slices,
+        # start[c * buckets + s] = the first sorted point of column c at or above slice s. A slab
+        # then reads whole slices (a few points more than it needs, about a quarter at each end)
+        # with two lookups (torch's searchsorted cost ~40 ns a query here)
+        # (a reach tiny next to the extent makes far more columns than points: bisection then)
+        self.n_cols = n_cols = int(torch.prod(self.shape.double()))
+        self.start = None
+        if n_cols <= _COLUMNS_PER_POINT * buffer.shape[0] + 1024:
+            self.buckets = max(1, min(1024, 4 * buffer.shape[0] // n_cols))
+            self.z_step = (self.z_span - 1.0) / self.buckets
+            ids = col[self.order] * self.buckets + torch.floor(z[self.order] / self.z_step).long().clamp_(
+                0, self.buckets - 1)
+            counts = torch.bincount(ids, minlength=n_cols * self.buckets)
+            self.start = torch.cat([counts.new_zeros(1), torch.cumsum(counts, 0)])
         self.planes = self.points.T.contiguous()  # (d, N): a coordinate gathers contiguously
         self.offsets = torch.stack(torch.meshgrid(*[torch.arange(-1, 2, device=buffer.device)] * (d - 1),
                                                   indexing="ij"), -1).reshape(-1, d - 1)
@@ -218,13 +234,21 @@ class Columns:
         rest = reach * reach - (gap * gap).sum(-1)
         valid &= rest >= 0
         half = rest.clamp_min(0).sqrt().double()
-        base = (cols * self.strides).sum(-1).double() * self.z_span
+        col = (cols * self.strides).sum(-1)
         z = q[:, -1:].double() - self.z_lo
-        z_min = (z - half - 1e-9).clamp(0, self.z_span)  # a slab outside the buffer's
-        z_max = (z + half + 1e-9).clamp(0, self.z_span)  # range reads no other column
-        lo = torch.searchsorted(self.keys, (base + z_min).reshape(-1), side="left")
-        hi = torch.searchsorted(self.keys, (base + z_max).reshape(-1), side="right")
-        lengths = torch.where(valid.reshape(-1), hi - lo, 0)
+        z_min, z_max = z - half - 1e-9, z + half + 1e-9
+        if self.start is not None:
+            base = col.clamp_(0, self.n_cols - 1) * self.buckets  # an invalid column gets length 0 below
+            top = self.buckets - 1
+            s_lo = torch.floor(z_min / self.z_step).clamp_(0, top).long()
+            s_hi = torch.floor(z_max / self.z_step).clamp_(0, top).long() + 1
+            lo = self.start.index_select(0, (base + s_lo).reshape(-1))
+            hi = self.start.index_select(0, (base + s_hi).reshape(-1))
+        else:  # a slab clamped to the buffer's z range reads no other column
+            base = col.double() * self.z_span
+            lo = torch.searchsorted(self.keys, (base + z_min.clamp(0, self.z_span)).reshape(-1), side="left")
+            hi = torch.searchsorted(self.keys, (base + z_max.clamp(0, self.z_span)).reshape(-1), side="right")
+        lengths = (hi - lo) * valid.reshape(-1)
         owner = torch.arange(q.shape[0], device=q.device).repeat_interleave(cols.shape[1])
         yield from segment_pairs(owner, lo, lengths)
 

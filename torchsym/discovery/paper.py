@@ -76,7 +76,8 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
               "reflection over plane xoy (z -> -z)"])
     for i in range(d):
         results.append((None, fixed_family(names[i], "reflection", flips[i : i + 1].clone(), conf[i : i + 1],
-                                            [dict(described[i])])))
+                                            [{k: list(v) if isinstance(v, list) else v
+                                              for k, v in described[i].items()}])))  # a copy
     for _, res in results:
         res.accepted = res.confidence > thr
     timings["test"] = time.perf_counter() - t0

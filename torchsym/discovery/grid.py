@@ -13,7 +13,7 @@ and only the queries in between, a thin band about ``epsilon`` from the buffer's
 5 % of them on a dense buffer), are checked point by point. For that the buffer is also sorted
 into *columns* (cells of side ``epsilon`` in the first ``d - 1`` coordinates, sorted by the last
 one inside each): a query reads, in each of its ``3^(d-1)`` neighbouring columns, only the slab
-of the last coordinate that the ``epsilon``-ball reaches there — one bisection per column.
+of the last coordinate that the ``epsilon``-ball reaches there — two table lookups per column.
 """
 
 from __future__ import annotations
@@ -117,12 +117,12 @@ class BallGrid:
             state.narrow(dim, 0, 1).fill_(MISS)
             state.narrow(dim, int(shape[dim]) - 1, 1).fill_(MISS)
         self.state = state.reshape(-1)
-        self.h, self.origin, self.shape = h, origin, shape
-        self.strides = torch.tensor([int(torch.prod(shape[i + 1 :])) for i in range(d)], device=buffer.device)
-        # per axis, as Python numbers: scalar arithmetic on one coordinate plane at a time is
-        # several times faster here than broadcasting (d,)-tensors over (..., d) queries
+        self.h = h
+        # per axis, as Python numbers (shift, last cell, stride): scalar arithmetic on one
+        # coordinate plane at a time is several times faster here than broadcasting (d,)-tensors
         self._scale = 1 / h
-        self._axes = [(float(-origin[i] / h), float(shape[i] - 1), float(self.strides[i])) for i in range(d)]
+        self._axes = [(float(-origin[i] / h), float(shape[i] - 1), float(torch.prod(shape[i + 1 :])))
+                      for i in range(d)]
 
     def classify(self, queries: torch.Tensor) -> torch.Tensor:
         """``(..., d) -> (...)`` uint8: :data:`HIT`, :data:`MISS`, or :data:`MAYBE` (check exactly)."""
@@ -178,7 +178,8 @@ class Columns:
     """The buffer sorted into columns (cells of side ``reach`` in the first ``d - 1``
     coordinates, sorted by the last one inside each), for the candidates within ``reach`` of a
     query: in each of its ``3^(d-1)`` neighbouring columns, the slab of the last coordinate
-    that the ``reach``-ball leaves there, found by two table lookups."""
+    that the ``reach``-ball leaves there, found by two table lookups (two bisections where
+    columns far outnumber points)."""
 
     def __init__(self, buffer: torch.Tensor, reach: float):
         d = self.dim = buffer.shape[1]
@@ -192,7 +193,7 @@ class Columns:
         self.z_span = float(hi[-1] - lo[-1]) + 4 * reach + 1.0
         col = (torch.floor((buffer[:, : d - 1] - self.origin) / reach).long() * self.strides).sum(-1)
         z = buffer[:, -1].double() - self.z_lo
-        self.keys, self.order = sort_keys(col.double() * self.z_span + z)
+        keys, self.order = sort_keys(col.double() * self.z_span + z)
         self.points = buffer[self.order]
         # slabs by table, not bisection: each column's z range cut into `buckets` equal slices,
         # start[c * buckets + s] = the first sorted point of column c at or above slice s. A slab
@@ -208,6 +209,7 @@ class Columns:
                 0, self.buckets - 1)
             counts = torch.bincount(ids, minlength=n_cols * self.buckets)
             self.start = torch.cat([counts.new_zeros(1), torch.cumsum(counts, 0)])
+        self.keys = keys if self.start is None else None  # the bisection's sorted keys
         self.planes = self.points.T.contiguous()  # (d, N): a coordinate gathers contiguously
         self.offsets = torch.stack(torch.meshgrid(*[torch.arange(-1, 2, device=buffer.device)] * (d - 1),
                                                   indexing="ij"), -1).reshape(-1, d - 1)

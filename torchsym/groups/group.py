@@ -774,20 +774,7 @@ class Group:
     def contains(self, matrix, atol: float = 1e-4) -> bool:
         """Whether ``matrix`` is an element, up to ``atol`` (max absolute entry difference)."""
         atol = _check_atol(atol)
-        m = self._as_query(matrix)
-        if self.is_finite:
-            _, dist = _match(m[None], self._elements)
-            return bool(dist[0] <= atol)
-        eye = torch.eye(self._dim, dtype=_DTYPE)
-        if float((m.T @ m - eye).abs().max()) > atol:
-            return False
-        for h in self._reps:
-            r = m @ h.T
-            if float(torch.linalg.det(r)) <= 0:
-                continue
-            if self._dim == 2 or float((r @ self._axis - self._axis).abs().max()) <= atol:
-                return True
-        return False
+        return bool(self._contains_all(self._as_query(matrix)[None], atol)[0])
 
     def _contains_all(self, matrices: torch.Tensor, atol: float) -> torch.Tensor:
         """:meth:`contains` for a ``(K, d, d)`` batch at once, ``(K,)`` bool (internal: no checks)."""

@@ -31,6 +31,25 @@ def test_sweep_equals_brute_force(axis, per_point):
     assert 0.05 < hits.float().mean() < 0.95  # a non-trivial case
 
 
+@pytest.mark.parametrize("n_tests", [300, 46_000], ids=["slots-in-float32", "slots-past-2**24"])
+def test_float32_sweep_equals_brute_force(n_tests):
+    # the pairs' slots in the difference array ride along in float32 while exact (below 2^24);
+    # past that (46 000 tests x 371 slots) they are computed in int64: both must stay exact
+    g = torch.Generator().manual_seed(3)
+    buf = torch.rand(300, 3, generator=g) * 2 - 1
+    tests = buf[torch.randint(300, (n_tests,), generator=g)] + 0.02
+    ax = torch.tensor([0.0, 1.0, 1.0]) / math.sqrt(2)
+    inc = 0.034
+    count = math.ceil(2 * math.pi / inc)
+    hits = sweep_hits(tests, buf, ax, inc, count, 0.15)
+    last = tests[-200:].double()  # the rows with the largest slot offsets
+    angles = torch.arange(count, dtype=torch.float64) * inc
+    moved = torch.einsum("kij,tj->kti", rotation_3d(ax.double().expand(count, 3), angles), last)
+    brute = (scaled_nn_distance(moved, buf.double(), 0.15) <= 1).T
+    assert (hits[-200:] != brute).float().mean() < 1e-3  # float32 ties on an arc's end only
+    assert 0.05 < brute.float().mean() < 0.95
+
+
 def test_points_on_the_axis_are_hits_at_every_angle():
     buf = torch.tensor([[0.0, 0.0], [1.0, 0.0]], dtype=torch.float64)
     tests = torch.tensor([[0.0, 0.0]], dtype=torch.float64)

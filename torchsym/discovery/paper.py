@@ -7,7 +7,7 @@ import time
 
 import torch
 
-from ..transforms import describe_matrix
+from ..transforms import describe_matrix, rotation_3d
 from .assemble import assemble_group
 from .candidates import Family, grid_count
 from .grid import BallGrid
@@ -32,6 +32,15 @@ def _coordinate_flips(d: int):
     """The paper's reflections (negate one coordinate) and their descriptions, built once."""
     flips = torch.stack([torch.diag(torch.where(torch.arange(d) == i, -1.0, 1.0)) for i in range(d)]).double()
     return flips, tuple(describe_matrix(f) for f in flips)
+
+
+@functools.lru_cache(maxsize=8)
+def _axis_rotations(axis: int, increment: float, count: int, device: str) -> torch.Tensor:
+    """The rotations about coordinate axis ``axis`` at the grid angles, ``(count, 3, 3)``, built
+    once (read-only: callers derive new tensors from it)."""
+    eye = torch.eye(3, dtype=torch.float64, device=device)
+    return rotation_3d(eye[axis].expand(count, 3),
+                       torch.arange(count, dtype=torch.float64, device=device) * increment)
 
 
 def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> SymmetryReport:
@@ -65,7 +74,8 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
         if grid is None:
             results.append((fam, sweep_family(fam, [(draw(), pts, eps)], inc, count)))
         else:
-            results.append((fam, grid_family(fam, draw().to(dtype), buf, grid, inc, count)))
+            rotations = None if axis is None else _axis_rotations(int(axis.argmax()), inc, count, str(pts.device))
+            results.append((fam, grid_family(fam, draw().to(dtype), buf, grid, inc, count, rotations)))
     # reflections over each coordinate axis (2-D) / plane (3-D): negate one coordinate
     flips, described = _coordinate_flips(d)
     tests = torch.stack([draw() for _ in range(d)])  # fresh draws per candidate, (d, T, d)

@@ -33,12 +33,13 @@ def sweep_family(fam: Family, folds, increment, count) -> FamilyResult:
     return family_result(fam, hits, increment, count)
 
 
-def grid_family(fam: Family, tests, buffer, grid, increment, count) -> FamilyResult:
+def grid_family(fam: Family, tests, buffer, grid, increment, count, rotations=None) -> FamilyResult:
     """Score a family at one fixed epsilon: the grid settles most (test, angle) entries, the
-    windowed sweep the rest (``grid`` a :class:`~.grid.BallGrid` of ``buffer``)."""
-    params = torch.arange(count, dtype=torch.float64, device=fam.pre.device) * increment
+    windowed sweep the rest (``grid`` a :class:`~.grid.BallGrid` of ``buffer``; ``rotations``:
+    the family's rotations at the grid angles, when the caller has them)."""
     pre = tests @ fam.pre.to(tests.dtype).T
-    rotations = fam.rotations(params)
+    if rotations is None:
+        rotations = fam.rotations(torch.arange(count, dtype=torch.float64, device=fam.pre.device) * increment)
     state = grid.classify_images(rotations, pre)  # (T, count)
     need = state == MAYBE
     hits = state == HIT

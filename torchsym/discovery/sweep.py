@@ -263,32 +263,45 @@ def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):
     width = 2 * count + 1
     diff = torch.zeros(n_tests * width, dtype=torch.int32, device=device)
     period = 2 * math.pi / increment  # the circle, in grid steps
-    # per point, not per pair: azimuths in grid steps, r^2 (minus the squared radius on the buffer's side)
+    # per point, not per pair, as rows of one (M, 4) gather each (a row gather is about half the
+    # cost of four column gathers): azimuths in grid steps; r^2 (negated on the tests' side, so
+    # that one subtraction gives r_a^2 + r_b^2 - eps^2 with the other differences); the tests'
+    # first slot in the difference array (exact in float32: below 2^24 slots)
     eps2 = rad * rad if rad is not None else eps_max**2
-    a = torch.stack([a[0], a[1] / increment, a[2], a[0] * a[0]])
-    b = torch.stack([2 * b[0], b[1] / increment, b[2], b[0] * b[0] - eps2])
+    # each test's first slot rides along in the gather where the work dtype holds it exactly
+    exact = n_tests * width < (1 << 24 if a.dtype == torch.float32 else 1 << 53)
+    start = torch.arange(n_tests, device=device, dtype=a.dtype) * (width if exact else 0)
+    rows_a = torch.stack([a[0], a[1] / increment, a[2], -a[0] * a[0], -start], 1)
+    rows_b = torch.stack([2 * b[0], b[1] / increment, b[2], b[0] * b[0] - eps2, torch.zeros_like(b[0])], 1)
+    one = None
     for ti, bi in segment_pairs(owner, lo, lengths):
-        (r1, u1, z1, s1), (r2x2, u2, z2, s2) = a.index_select(1, ti), b.index_select(1, bi)
-        dz = z1 - z2
+        pa, pb = rows_a.index_select(0, ti), rows_b.index_select(0, bi)
+        diffs = pb - pa  # (2 r_b - r_a, u_b - u_a, z_b - z_a, r_a^2 + r_b^2 - eps^2, row start)
+        du, dz, num, base = diffs.unbind(1)[1:]
         # cos(alpha) = (r1^2 + r2^2 + dz^2 - eps^2) / (2 r1 r2); a radius of 0 gives +-inf (no arc /
         # the whole circle) or 0 / 0 (exactly eps away at every angle: the whole circle)
-        cos_a = torch.nan_to_num((s1 + s2 + dz * dz) / (r1 * r2x2), nan=-2.0, posinf=2.0, neginf=-2.0)
+        cos_a = torch.nan_to_num(num.addcmul(dz, dz) / (pa[:, 0] * pb[:, 0]), nan=-2.0, posinf=2.0, neginf=-2.0)
         # half-width in grid steps; negative for a pair with no arc (cos > 1), which then ends
         # with an empty range below (torch.where is several times slower than arithmetic here)
         half = torch.acos(cos_a.clamp(-1.0, 1.0)) / increment - (cos_a - 1).clamp_min(0)
         # branch-free: each pair adds one range [k0, k1) of slots on a doubled circle (folded
         # below: slots 0..count-1 hold the grid angles, slots count+j the angles 2 pi + j * increment;
         # an angle covered twice is still one hit)
-        arc_lo = torch.remainder(u2 - u1 - half, period)
+        arc_lo = torch.remainder(du - half, period)
         arc_hi = arc_lo + 2 * half
         k0 = torch.ceil(arc_lo).clamp_max(count)
         k1 = torch.floor(arc_hi + (arc_hi >= period) * (count - period)) + 1
         # at least [k0, k0): nothing; the whole circle (cos <= -1) at least [k0, k0 + count)
         k1 = torch.maximum(k1, torch.add(k0, (cos_a <= -1).to(k0.dtype), alpha=count)).clamp_max_(2 * count)
-        slots = torch.stack([k0, k1]).long().add_(ti * width)  # +1 at k0, -1 at k1 in the test's row
-        sign = torch.ones(2, ti.numel(), dtype=torch.int32, device=device)
-        sign[1] = -1
-        diff.index_add_(0, slots.view(-1), sign.view(-1))
-    # int32 out: torch's default promotion of an int32 cumsum to int64 runs ~30x slower here
-    run = torch.cumsum(diff.view(n_tests, width), dim=1, dtype=torch.int32)
+        if one is None or one.numel() < ti.numel():
+            one = torch.ones(ti.numel(), dtype=torch.int32, device=device)
+        # +1 at k0, -1 at k1 in the test's row
+        if exact:  # int32 indices: less traffic than int64
+            k0, k1 = k0.add_(base).to(torch.int32), k1.add_(base).to(torch.int32)
+        else:
+            k0, k1 = k0.long().add_(ti, alpha=width), k1.long().add_(ti, alpha=width)
+        diff.index_add_(0, k0, one[: ti.numel()])
+        diff.index_add_(0, k1, one[: ti.numel()], alpha=-1)
+    # in place, int32: torch promotes an int32 cumsum to int64 (~30x slower here), and a fresh output costs more
+    run = diff.view(n_tests, width).cumsum_(1)
     return (run[:, :count] + run[:, count : 2 * count]) > 0

@@ -59,14 +59,17 @@ def test_points_on_the_axis_are_hits_at_every_angle():
 @pytest.mark.parametrize("per_point", [False, True], ids=["fixed-eps", "per-point-radius"])
 @pytest.mark.parametrize("axis", [None, (0.0, 0.0, 1.0), (1.0, 2.0, 3.0)], ids=["2d", "z", "oblique"])
 @pytest.mark.parametrize("share", [0.02, 0.3, 0.9])
-@pytest.mark.parametrize("cells", ["eps", "eps/2"])
+@pytest.mark.parametrize("cells", ["eps", "eps/2", "eps-bisect"])
 def test_windowed_sweep_equals_the_full_sweep_where_asked(axis, per_point, share, cells, monkeypatch):
     # `need` restricts the pairs to those whose arc can reach a wanted angle: the answer at the
     # wanted angles must not change, whatever the pattern (sparse, dense, wrapping past angle 0),
-    # with either cell size of the windows (chosen by density; forced here)
+    # with either cell size of the windows (chosen by density; forced here), and with the windows
+    # found through the slice table or (where cells are too many for it; forced) by bisection
     import torchsym.discovery.sweep as sweep
 
-    monkeypatch.setattr(sweep, "_DENSE", math.inf if cells == "eps" else 0.0)
+    monkeypatch.setattr(sweep, "_DENSE", 0.0 if cells == "eps/2" else math.inf)
+    if cells == "eps-bisect":
+        monkeypatch.setattr(sweep, "_MIN_SLICES", 1 << 20)
     g = torch.Generator().manual_seed(1)
     d = 2 if axis is None else 3
     buf = torch.rand(2000, d, generator=g, dtype=torch.float64) * 2 - 1

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 
 from ..transforms import perpendicular
@@ -37,6 +38,7 @@ from .membership import radius_levels, segment_pairs, sort_keys
 
 __all__ = ["sweep_hits", "angle_grid"]
 
+_SLICES, _MIN_SLICES = 1024, 128  # azimuth slices per cell of the windowed sweep's slice table
 _DENSE = 100  # estimated points per eps-cell window above which eps / 2 cells pay (the estimate
 # runs 3-4x the pairs formed: 25 and 150 on the 7500-point half-balls of radius 0.5 and 0.25)
 
@@ -187,18 +189,47 @@ def _windowed_segments(a, b, eps_max, planar, need, increment, count):
     tail = torch.cat([head[1:] - 1, head.new_tensor([new.numel() - 1])]) if head.numel() else head
     runs = run_t[head], k_lo[head].double() * increment, k_hi[tail].double() * increment
 
-    cell_b, lo_key, hi_key, owner, load = _windows(a, b, eps_max, planar, runs, 1)
-    if load > _DENSE * max(1, lo_key.numel()):
-        cell_b, lo_key, hi_key, owner, _ = _windows(a, b, eps_max, planar, runs, 2)
+    cell_b, win, owner, load = _windows(a, b, eps_max, planar, runs, 1)
+    if load > _DENSE * max(1, owner.numel()):
+        cell_b, win, owner, _ = _windows(a, b, eps_max, planar, runs, 2)
+    cell, lo_ang, hi_ang = win
+    n_cells = int(cell_b.max()) + 1 if cell_b.numel() else 1
+    n_cells = max(n_cells, int(cell.max()) + 1 if cell.numel() else 1)
+    slices = min(_SLICES, 65535 // n_cells)
+    if slices >= _MIN_SLICES:
+        # a slice table instead of two bisections (torch's searchsorted costs ~40 ns a query
+        # here): the points sorted by (cell, azimuth slice), each window reads its cell's slices
+        # from the one holding its start to the one holding its end (a few points too many,
+        # whose arcs are exact: they add no hit where none is). Slice ids fit 16 bits, which
+        # numpy sorts by radix.
+        scale = slices / (2 * math.pi)
+        ids = cell_b * slices + torch.floor((pb.double() + math.pi) * scale).clamp_(0, slices - 1)
+        order = _sort_small(ids)
+        # start[j]: the points in slices below j (counted at j + 1, summed in place)
+        start = torch.zeros(n_cells * slices + 1, dtype=torch.int32, device=ids.device)
+        start.index_add_(0, ids.long().add_(1), torch.ones(ids.shape[0], dtype=torch.int32, device=ids.device))
+        start.cumsum_(0)
+        first = cell * slices + torch.floor(lo_ang * scale).clamp_(0, slices - 1)
+        last = cell * slices + torch.floor(hi_ang * scale).clamp_(0, slices - 1) + 1
+        lo, hi = start.index_select(0, first.long()).long(), start.index_select(0, last.long()).long()
+        return order, lo, hi, owner
     key_b, order = sort_keys(cell_b * 8 + (pb.double() + math.pi))  # keys: cell * 8 + (phi + pi)
-    lo = torch.searchsorted(key_b, lo_key.contiguous(), side="left")
-    hi = torch.searchsorted(key_b, hi_key.contiguous(), side="right")
+    lo = torch.searchsorted(key_b, (cell * 8 + lo_ang).contiguous(), side="left")
+    hi = torch.searchsorted(key_b, (cell * 8 + hi_ang).contiguous(), side="right")
     return order, lo, hi, owner
 
 
+def _sort_small(ids: torch.Tensor) -> torch.Tensor:
+    """The order sorting ``ids`` (integers below 2^16, as floats), by radix on the CPU."""
+    if ids.device.type != "cpu":
+        return torch.sort(ids).indices
+    return torch.from_numpy(np.argsort(ids.numpy().astype(np.uint16), kind="stable"))
+
+
 def _windows(a, b, eps_max, planar, runs, split):
-    """Key ranges of the azimuth windows per (run, cell), cells of ``eps / split``; and the
-    expected number of pairs they hold (``load``)."""
+    """The azimuth windows per (run, cell), cells of ``eps / split``: the buffer's cells, the
+    windows' ``(cell, lo, hi)`` (ranges of ``phi + pi``), their tests, and the expected number of
+    pairs they hold (``load``)."""
     (ra, pa, za), (rb, _, zb) = a, b
     run_t, run_lo, run_hi = runs
     device, two_pi = ra.device, 2 * math.pi
@@ -240,17 +271,18 @@ def _windows(a, b, eps_max, planar, runs, split):
     seg_cell = cell.reshape(-1)[flat]
     per_cell = torch.bincount(cell_b.long(), minlength=int(n_z * n_r))
     load = float((per_cell[seg_cell.long()].double() * length.clamp(0, two_pi)).sum()) / two_pi
-    base = seg_cell * 8 + math.pi
     first = torch.remainder(pa[seg_t].double() + lo_ang + math.pi, two_pi) - math.pi
     last = first + length
     every = length >= two_pi
     a1 = torch.where(every, -math.pi, first)
     b1 = torch.where(every, math.pi, last.clamp(max=math.pi))
     b2 = torch.where(every | (last <= math.pi), -2 * math.pi, last - two_pi)  # the wrapped part
-    lo_key = torch.cat([base + a1, base - math.pi])
-    hi_key = torch.cat([base + b1, base + b2])
-    keep = (hi_key >= lo_key).nonzero().squeeze(1)
-    return cell_b, lo_key[keep], hi_key[keep], torch.cat([seg_t, seg_t])[keep], load
+    # per window: its cell and its range of phi + pi, in [0, 2 pi]
+    lo_win = torch.cat([a1 + math.pi, torch.zeros_like(a1)])
+    hi_win = torch.cat([b1 + math.pi, b2 + math.pi])
+    keep = (hi_win >= lo_win).nonzero().squeeze(1)
+    win = torch.cat([seg_cell, seg_cell])[keep], lo_win[keep], hi_win[keep]
+    return cell_b, win, torch.cat([seg_t, seg_t])[keep], load
 
 
 def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):

@@ -96,3 +96,27 @@ def test_same_seed_same_report(method):
     b = torchsym.discover(pts, method=method, seed=7).to_dict()
     a.pop("timings"), b.pop("timings")
     assert a == b
+
+
+def test_group_assembly_tests_each_element_once_with_the_same_answer():
+    # the assembly verifies a group's elements and the report then describes them: the second
+    # look must come from the first (same confidences), and only unseen matrices reach the test
+    from torchsym.discovery.assemble import remembering
+
+    buf = demo_points("square", 400).double()
+    queries = buf[:100]
+    seen = []
+
+    def test(mats):
+        seen.append(mats.shape[0])
+        moved = torch.einsum("kij,tj->kti", mats, queries)
+        return (scaled_nn_distance(moved, buf, 0.05) <= 1).double().mean(dim=1)
+
+    once = remembering(test)
+    mats = rotation_2d(torch.tensor([0.3, math.pi / 2, math.pi]), dtype=torch.float64)
+    first = once(mats[:2])
+    again = once(mats)  # two seen, one new
+    assert seen == [2, 1]
+    assert torch.equal(again[:2], first)
+    assert torch.equal(again, test(mats))
+    assert again[1] == 1.0 and again[0] < 1.0  # a square: pi/2 maps it onto itself, 0.3 does not

@@ -11,7 +11,7 @@ import torch
 from ..groups import Group
 from ..transforms import describe_matrix, perpendicular, rotation_2d, rotation_3d
 
-__all__ = ["assemble_group"]
+__all__ = ["assemble_group", "remembering"]
 
 _CHECK_ORDER = 24  # a continuous group is verified on this many rotations per coset
 
@@ -154,6 +154,24 @@ def _coset_representative(axis: torch.Tensor, image: float, det: float) -> torch
     if image > 0:
         return eye - 2 * torch.outer(e, e)  # the mirror across the plane of axis and axis x e
     return eye - 2 * torch.outer(axis, axis)  # the mirror across the plane normal to the axis
+
+
+def remembering(test: Callable[[torch.Tensor], torch.Tensor]) -> Callable[[torch.Tensor], torch.Tensor]:
+    """``test`` that answers each matrix (bit for bit) once: the assembly tests a group's elements
+    while verifying it, and the report describes the same elements with their confidences; a
+    call on few matrices costs mostly its fixed overhead."""
+    seen: dict[bytes, float] = {}
+
+    def test_once(mats: torch.Tensor) -> torch.Tensor:
+        flat = mats.detach().to(torch.float64).cpu().contiguous()
+        keys = [m.numpy().tobytes() for m in flat]
+        todo = [i for i, k in enumerate(keys) if k not in seen]
+        if todo:
+            fresh = test(mats[todo] if len(todo) < len(keys) else mats).to(torch.float64).cpu().tolist()
+            seen.update((keys[i], c) for i, c in zip(todo, fresh))
+        return torch.tensor([seen[k] for k in keys], dtype=torch.float64)
+
+    return test_once
 
 
 def _verify(group: Group, test: Callable[[torch.Tensor], torch.Tensor], threshold: float, known: Group | None,

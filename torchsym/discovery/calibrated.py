@@ -8,7 +8,7 @@ import time
 import torch
 
 from ..transforms import describe_matrix, perpendicular, rotation_3d
-from .assemble import assemble_group
+from .assemble import assemble_group, remembering
 from .calibration import KNN, Calibration, calibrate, decision_threshold
 from .candidates import Family, grid_count, planar_families, spatial_families, symmetry_axis
 from .nearest import ScaledNearest
@@ -92,7 +92,7 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, spli
     def refine_one(m):
         return refine(m.to(pts.device), f0.reference.double(), sub, f0.radius.double())
 
-    test = lambda m: cal.confidence(m.to(pts.device)).double().cpu()  # noqa: E731
+    test = remembering(lambda m: cal.confidence(m.to(pts.device)).double().cpu())
     atol = min(0.05, max(1e-3, 2 * cal.median_radius / max(r_rms, 1e-12)))
     cont = None
     if conts:

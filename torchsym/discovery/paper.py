@@ -8,7 +8,7 @@ import time
 import torch
 
 from ..transforms import describe_matrix, rotation_3d
-from .assemble import assemble_group
+from .assemble import assemble_group, remembering
 from .candidates import Family, grid_count
 from .grid import BallGrid
 from .membership import scaled_nn_distance
@@ -95,6 +95,7 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
     t0 = time.perf_counter()
     test_pts = draw()
 
+    @remembering
     def test(mats):
         moved = torch.einsum("kij,tj->kti", mats.to(dtype).to(pts.device), test_pts.to(dtype))
         return within(moved).double().mean(dim=1).cpu()

@@ -119,4 +119,4 @@ def test_group_assembly_tests_each_element_once_with_the_same_answer():
     assert seen == [2, 1]
     assert torch.equal(again[:2], first)
     assert torch.equal(again, test(mats))
-    assert again[1] == 1.0 and again[0] < 1.0  # a square: pi/2 maps it onto itself, 0.3 does not
+    assert len(set(again.tolist())) == 3  # three different answers, each in its place

@@ -102,12 +102,10 @@ def perpendicular(u: torch.Tensor) -> torch.Tensor:
     return v / v.norm()
 
 
-def _canonical_axis(v: torch.Tensor) -> torch.Tensor:
-    """Sign-normalise an axis so that its first clearly non-zero component is positive."""
-    for x in v:
-        if abs(float(x)) > 1e-6:
-            return v if float(x) > 0 else -v
-    return v
+def _close_to(rows: list[list[float]], sign: float, atol: float) -> bool:
+    """``torch.allclose(m, sign * I, atol=atol)`` on nested lists (its rtol 1e-5 included)."""
+    return all(abs(x - (sign if i == j else 0.0)) <= atol + (1e-5 if i == j else 0.0)
+               for i, row in enumerate(rows) for j, x in enumerate(row))
 
 
 def describe_matrix(m: torch.Tensor, atol: float = 1e-6) -> dict:
@@ -120,42 +118,52 @@ def describe_matrix(m: torch.Tensor, atol: float = 1e-6) -> dict:
     sign-normalised axis), in ``[0, pi)`` for 2-D mirror lines (the line's angle), and 0 for 3-D
     reflections.
     """
-    m = torch.as_tensor(m, dtype=torch.float64).cpu()
-    d = m.shape[-1]
-    det = float(torch.linalg.det(m))
-    eye = torch.eye(d, dtype=m.dtype)
-    if torch.allclose(m, eye, atol=atol):
+    # plain Python floats: a dozen tiny tensor ops cost ~70 us here, and groups describe every element
+    rows = torch.as_tensor(m, dtype=torch.float64).cpu().tolist()
+    d = len(rows)
+    if d == 2:
+        (a, b), (c, e) = rows
+        det = a * e - b * c
+    else:
+        (a, b, c), (p, q, r), (x, y, z) = rows
+        det = a * (q * z - r * y) - b * (p * z - r * x) + c * (p * y - q * x)
+    if _close_to(rows, 1.0, atol):
         return {"kind": "identity", "axis": None, "angle": 0.0}
     if d == 2:
         if det > 0:
-            ang = math.atan2(float(m[1, 0]), float(m[0, 0])) % (2 * math.pi)
+            ang = math.atan2(rows[1][0], rows[0][0]) % (2 * math.pi)
             return {"kind": "rotation", "axis": None, "angle": ang}
-        psi = (0.5 * math.atan2(float(m[1, 0]), float(m[0, 0]))) % math.pi
+        psi = (0.5 * math.atan2(rows[1][0], rows[0][0])) % math.pi
         normal = [-math.sin(psi), math.cos(psi)]
         return {"kind": "reflection", "axis": normal, "angle": psi}
-    if det < 0 and torch.allclose(m, -eye, atol=atol):
+    if det < 0 and _close_to(rows, -1.0, atol):
         return {"kind": "inversion", "axis": None, "angle": math.pi}
-    proper = m if det > 0 else -m  # -m is a rotation by (angle + pi) about the same axis
-    skew = torch.stack([proper[2, 1] - proper[1, 2], proper[0, 2] - proper[2, 0], proper[1, 0] - proper[0, 1]])
-    cos_a = max(-1.0, min(1.0, (float(torch.trace(proper)) - 1) / 2))
-    if float(skew.norm()) > 1e-6:
-        axis = skew / skew.norm()
+    s = 1.0 if det > 0 else -1.0
+    proper = [[s * v for v in row] for row in rows]  # -m is a rotation by (angle + pi) about the same axis
+    skew = [proper[2][1] - proper[1][2], proper[0][2] - proper[2][0], proper[1][0] - proper[0][1]]
+    cos_a = max(-1.0, min(1.0, (proper[0][0] + proper[1][1] + proper[2][2] - 1) / 2))
+    norm = math.sqrt(sum(v * v for v in skew))
+    if norm > 1e-6:
+        axis = [v / norm for v in skew]
     else:  # angle 0 or pi: axis from the symmetric part
-        sym = (proper + eye) / 2
-        axis = sym[int(torch.argmax(torch.diagonal(sym)))]
-        axis = axis / axis.norm()
-    sin_a = float(skew @ axis) / 2
+        diag = [(proper[i][i] + 1) / 2 for i in range(3)]
+        k = diag.index(max(diag))
+        row = [(proper[k][j] + (1.0 if j == k else 0.0)) / 2 for j in range(3)]
+        length = math.sqrt(sum(v * v for v in row))
+        axis = [v / length for v in row]
+    sin_a = sum(u * v for u, v in zip(skew, axis)) / 2
     ang = math.atan2(sin_a, cos_a)
-    canon = _canonical_axis(axis)
-    if not torch.equal(canon, axis):
-        axis, ang = canon, -ang
+    # sign-normalise the axis: its first clearly non-zero component positive
+    lead = next((v for v in axis if abs(v) > 1e-6), 1.0)
+    if lead < 0:
+        axis, ang = [-v for v in axis], -ang
     ang %= 2 * math.pi
     if det > 0:
-        return {"kind": "rotation", "axis": axis.tolist(), "angle": ang}
+        return {"kind": "rotation", "axis": axis, "angle": ang}
     ang = (ang + math.pi) % (2 * math.pi)  # m = -proper = R(angle+pi) * (-I); -I = R(pi) F_u
     if abs(ang) < 1e-6 or abs(ang - 2 * math.pi) < 1e-6:
-        return {"kind": "reflection", "axis": axis.tolist(), "angle": 0.0}
-    return {"kind": "rotoreflection", "axis": axis.tolist(), "angle": ang}
+        return {"kind": "reflection", "axis": axis, "angle": 0.0}
+    return {"kind": "rotoreflection", "axis": axis, "angle": ang}
 
 
 def element_label(m: torch.Tensor) -> str:

@@ -159,10 +159,8 @@ def _orthonormalise(m: torch.Tensor) -> torch.Tensor:
 
 def _clean(m: torch.Tensor) -> torch.Tensor:
     """Round entries within 1e-12 of 0, +-1/2, +-1 to those values (cosmetic, keeps exactness)."""
-    m = m.clone()
-    for v in (0.0, 0.5, -0.5, 1.0, -1.0):
-        m[(m - v).abs() < 1e-12] = v
-    return m
+    r = torch.round(m * 2) / 2  # the nearest multiple of 1/2: one of those values where |m| <= 1
+    return torch.where(((m - r).abs() < 1e-12) & (r.abs() <= 1), r, m)
 
 
 # ----------------------------------------------------------------------------- snapping

@@ -18,6 +18,7 @@ of the last coordinate that the ``epsilon``-ball reaches there — two table loo
 
 from __future__ import annotations
 
+import functools
 import math
 
 import torch
@@ -194,7 +195,7 @@ class Columns:
         col = (torch.floor((buffer[:, : d - 1] - self.origin) / reach).long() * self.strides).sum(-1)
         z = buffer[:, -1].double() - self.z_lo
         keys, self.order = sort_keys(col.double() * self.z_span + z)
-        self.points = buffer[self.order]
+        self.points = buffer.index_select(0, self.order)
         # slabs by table, not bisection: each column's z range cut into `buckets` equal slices,
         # start[c * buckets + s] = the first sorted point of column c at or above slice s. A slab
         # then reads whole slices (a few points more than it needs, about a quarter at each end)
@@ -205,14 +206,14 @@ class Columns:
         if n_cols <= _COLUMNS_PER_POINT * buffer.shape[0] + 1024:
             self.buckets = max(1, min(1024, 4 * buffer.shape[0] // n_cols))
             self.z_step = (self.z_span - 1.0) / self.buckets
-            ids = col[self.order] * self.buckets + torch.floor(z[self.order] / self.z_step).long().clamp_(
-                0, self.buckets - 1)
-            counts = torch.bincount(ids, minlength=n_cols * self.buckets)
-            self.start = torch.cat([counts.new_zeros(1), torch.cumsum(counts, 0)])
+            ids = torch.floor(z.index_select(0, self.order) / self.z_step).long().clamp_(0, self.buckets - 1)
+            ids.add_(col.index_select(0, self.order), alpha=self.buckets)
+            # start[j]: the points in slices below j (counted at j + 1, summed in place)
+            self.start = torch.zeros(n_cols * self.buckets + 1, dtype=torch.long, device=buffer.device)
+            self.start.index_add_(0, ids + 1, torch.ones_like(ids)).cumsum_(0)
         self.keys = keys if self.start is None else None  # the bisection's sorted keys
         self.planes = self.points.T.contiguous()  # (d, N): a coordinate gathers contiguously
-        self.offsets = torch.stack(torch.meshgrid(*[torch.arange(-1, 2, device=buffer.device)] * (d - 1),
-                                                  indexing="ij"), -1).reshape(-1, d - 1)
+        self.offsets = _neighbour_offsets(d - 1, str(buffer.device))
 
     def sq_distance(self, planes: torch.Tensor, qi: torch.Tensor, bi: torch.Tensor) -> torch.Tensor:
         """``|q[qi] - points[bi]|^2`` for queries given as ``(d, M)`` planes (``q.T``), one
@@ -253,6 +254,12 @@ class Columns:
         lengths = (hi - lo) * valid.reshape(-1)
         owner = torch.arange(q.shape[0], device=q.device).repeat_interleave(cols.shape[1])
         yield from segment_pairs(owner, lo, lengths)
+
+
+@functools.lru_cache(maxsize=8)
+def _neighbour_offsets(k: int, device: str) -> torch.Tensor:
+    """The ``3^k`` offsets in ``{-1, 0, 1}^k``, ``(3^k, k)`` (built once: read-only)."""
+    return torch.stack(torch.meshgrid(*[torch.arange(-1, 2, device=device)] * k, indexing="ij"), -1).reshape(-1, k)
 
 
 class RadiusGrid:

@@ -9,7 +9,9 @@ the coordinate axes + 3 coordinate reflections = 558 candidates.
 
 (a) the paper's pseudo-code as written: a Python loop over candidates and tests, one numpy
     distance scan per test. Timed on a subset of candidates and extrapolated to 558 (printed).
-(b) the same tests answered by one scipy cKDTree query (tree built once, included).
+(b) the same tests answered by one scipy cKDTree query (tree built once, included), with scipy's
+    default of one worker (the issue's peer) and, for reference, with every core (torch uses them
+    too: 2 threads on the 2-core machine of BENCHMARKS.md).
 (c) torchsym paper mode, ``discover(points, method="paper", num_tests=500)``; its candidate-test
     stage alone is reported too.
 Speeds are medians of several runs, quoted as ratios measured in this process.
@@ -52,13 +54,13 @@ def loop_confidences(buffer, mats, num_tests, eps, rng):
     return np.array(out)
 
 
-def kdtree_confidences(buffer, mats, num_tests, eps, rng):
+def kdtree_confidences(buffer, mats, num_tests, eps, rng, workers=1):
     from scipy.spatial import cKDTree
 
     tree = cKDTree(buffer)
     idx = rng.integers(len(buffer), size=(len(mats), num_tests))
     queries = np.einsum("kij,ktj->kti", mats, buffer[idx]).reshape(-1, 3)
-    dist, _ = tree.query(queries, k=1, distance_upper_bound=eps * (1 + 1e-12))
+    dist, _ = tree.query(queries, k=1, distance_upper_bound=eps * (1 + 1e-12), workers=workers)
     return (dist <= eps).reshape(len(mats), num_tests).mean(axis=1)
 
 
@@ -125,7 +127,9 @@ def compare(buffer_t, mats, eps, num_tests, rng, reps, subset):
     print(f"(a) paper loop:   {t_a:8.2f} s  (extrapolated from {subset} candidates: {t_loop:.2f} s)")
 
     t_b, conf_b = timed(lambda: kdtree_confidences(buffer, mats, num_tests, eps, rng), reps)
-    print(f"(b) cKDTree:      {t_b * 1e3:8.1f} ms")
+    print(f"(b) cKDTree:      {t_b * 1e3:8.1f} ms  (scipy's default, one worker)")
+    t_b2, _ = timed(lambda: kdtree_confidences(buffer, mats, num_tests, eps, rng, workers=-1), reps)
+    print(f"    cKDTree, workers=-1 (every core, as torch's threads): {t_b2 * 1e3:.1f} ms")
 
     stage = []
 
@@ -145,7 +149,7 @@ def compare(buffer_t, mats, eps, num_tests, rng, reps, subset):
     print(f"    confidences (b) vs (c): mean |diff| {diff.mean():.4f}, max {diff.max():.3f}, "
           f"share within 3 binomial SE {(diff <= 3 * se + 1e-9).mean():.3f}")
     print(f"    speed-up (c) vs (a): {t_a / t_c:8.0f}x   (c) vs (b): {t_b / t_c:6.1f}x   "
-          f"[test stage alone: {t_a / t_ct:.0f}x, {t_b / t_ct:.1f}x]")
+          f"[test stage alone: {t_a / t_ct:.0f}x, {t_b / t_ct:.1f}x]   (c) vs (b, every core): {t_b2 / t_c:.1f}x")
 
 
 if __name__ == "__main__":

@@ -295,12 +295,12 @@ def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):
     width = 2 * count + 1
     diff = torch.zeros(n_tests * width, dtype=torch.int32, device=device)
     period = 2 * math.pi / increment  # the circle, in grid steps
-    # per point, not per pair, as rows of one (M, 4) gather each (a row gather is about half the
-    # cost of four column gathers): azimuths in grid steps; r^2 (negated on the tests' side, so
-    # that one subtraction gives r_a^2 + r_b^2 - eps^2 with the other differences); the tests'
-    # first slot in the difference array (exact in float32: below 2^24 slots)
+    # per point, not per pair, as rows of one (M, 5) gather a side (a row gather is about half
+    # the cost of column gathers): r (doubled on the buffer's side), azimuth in grid steps, z,
+    # r^2 (negated on the tests' side, so that one subtraction gives r_a^2 + r_b^2 - eps^2 with
+    # the other differences) and each test's first slot in the difference array, where the work
+    # dtype holds it exactly (float32: below 2^24 slots; past that it is added in int64 below)
     eps2 = rad * rad if rad is not None else eps_max**2
-    # each test's first slot rides along in the gather where the work dtype holds it exactly
     exact = n_tests * width < (1 << 24 if a.dtype == torch.float32 else 1 << 53)
     start = torch.arange(n_tests, device=device, dtype=a.dtype) * (width if exact else 0)
     rows_a = torch.stack([a[0], a[1] / increment, a[2], -a[0] * a[0], -start], 1)

@@ -53,6 +53,26 @@ def test_lookup_answers_are_sound_and_exact_answers_equal_brute_force(d, kind, f
     assert torch.equal(BallGrid(buf, eps).exact(q), truth)
 
 
+@pytest.mark.parametrize("d", [2, 3])
+@pytest.mark.parametrize("split", [1, 2, 3])
+@pytest.mark.parametrize("slabs", ["table", "bisection"])
+def test_the_column_index_finds_every_neighbour_at_any_column_split(d, split, slabs, monkeypatch):
+    # columns of reach / split (chosen by density; forced here): exact membership and the
+    # nearest-point search must still see every buffer point within reach
+    loads = {1: (math.inf, math.inf), 2: (0, math.inf), 3: (0, 0)}[split]
+    monkeypatch.setattr(grid_module, "_SPLIT_LOADS", loads)
+    if slabs == "bisection":
+        monkeypatch.setattr(grid_module, "_COLUMNS_PER_POINT", -1)
+    buf = _cloud(d, "clusters")
+    q = _queries(buf)
+    grid = BallGrid(buf, 0.1)
+    assert grid.columns.split == split
+    assert torch.equal(grid.exact(q), scaled_nn_distance(q, buf, 0.1) <= 1)
+    dist = torch.cdist(q, buf) / 0.05
+    value, _ = ScaledNearest(buf, 0.05)(q)
+    assert torch.allclose(value, dist.min(dim=1).values, rtol=1e-9, atol=1e-12)
+
+
 def test_a_dense_buffer_is_mostly_settled_by_the_lookup():
     g = torch.Generator().manual_seed(0)
     buf = torch.rand(20000, 3, generator=g, dtype=torch.float64)

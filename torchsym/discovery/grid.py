@@ -37,6 +37,9 @@ _RESOLUTIONS = (3, 2, 1)
 _MAX_CELLS = {3: 1 << 22, 2: 1 << 22, 1: 1 << 24}
 _CELLS_PER_POINT = 64
 _COLUMNS_PER_POINT = 16  # beyond it the column index bisects instead of keeping a slice table
+_SPLIT_LOADS = (5000, 8000)  # points in a query's box above which the column index splits its columns by 2, 3
+# (interleaved timings of exact membership: split 1 best up to 7500 points in a ball of radius 0.25 (load ~2000),
+# 1 and 2 even at 1e5 points (~3600), 3 best from 3e5 (~11 000; 1.5x) to 1e6 (~36 000; 2-3x))
 
 
 def _lattice_min(f: torch.Tensor, weights: dict[int, int], far: int) -> torch.Tensor:
@@ -176,23 +179,33 @@ class BallGrid:
 
 
 class Columns:
-    """The buffer sorted into columns (cells of side ``reach`` in the first ``d - 1``
+    """The buffer sorted into columns (cells of side ``reach / split`` in the first ``d - 1``
     coordinates, sorted by the last one inside each), for the candidates within ``reach`` of a
-    query: in each of its ``3^(d-1)`` neighbouring columns, the slab of the last coordinate
-    that the ``reach``-ball leaves there, found by two table lookups (two bisections where
-    columns far outnumber points)."""
+    query: in each of its ``(2 split + 1)^(d-1)`` neighbouring columns that the ``reach``-ball
+    meets, the slab of the last coordinate that it leaves there, found by two table lookups (two
+    bisections where columns far outnumber points).
 
-    def __init__(self, buffer: torch.Tensor, reach: float):
+    ``split`` (default: from the buffer's density) trades columns for candidates: a query reads
+    a box of ``(3 reach)^(d-1)`` laterally with ``split = 1``, about ``(2 reach)^(d-1)`` (its
+    corner columns trimmed) with finer columns, which pays where the boxes hold hundreds of
+    points.
+    """
+
+    def __init__(self, buffer: torch.Tensor, reach: float, split: int | None = None):
         d = self.dim = buffer.shape[1]
         self.reach = reach = float(reach)
         lo, hi = buffer.min(dim=0).values, buffer.max(dim=0).values
+        if split is None:
+            split = _column_split(buffer.shape[0], (hi - lo).tolist(), reach)
+        self.split = split
+        self.side = side = reach / split
         self.origin = lo[: d - 1] - 2 * reach
-        self.shape = torch.floor((hi[: d - 1] - self.origin) / reach).long() + 3
+        self.shape = torch.floor((hi[: d - 1] - self.origin) / side).long() + 2 * split + 1
         self.strides = torch.tensor([int(torch.prod(self.shape[i + 1 :])) for i in range(d - 1)],
                                     device=buffer.device)
         self.z_lo = float(lo[-1]) - 2 * reach
         self.z_span = float(hi[-1] - lo[-1]) + 4 * reach + 1.0
-        col = (torch.floor((buffer[:, : d - 1] - self.origin) / reach).long() * self.strides).sum(-1)
+        col = (torch.floor((buffer[:, : d - 1] - self.origin) / side).long() * self.strides).sum(-1)
         z = buffer[:, -1].double() - self.z_lo
         keys, self.order = sort_keys(col.double() * self.z_span + z)
         self.points = buffer.index_select(0, self.order)
@@ -213,7 +226,7 @@ class Columns:
             self.start.index_add_(0, ids + 1, torch.ones_like(ids)).cumsum_(0)
         self.keys = keys if self.start is None else None  # the bisection's sorted keys
         self.planes = self.points.T.contiguous()  # (d, N): a coordinate gathers contiguously
-        self.offsets = _neighbour_offsets(d - 1, str(buffer.device))
+        self.offsets = _neighbour_offsets(d - 1, split, str(buffer.device))
 
     def sq_distance(self, planes: torch.Tensor, qi: torch.Tensor, bi: torch.Tensor) -> torch.Tensor:
         """``|q[qi] - points[bi]|^2`` for queries given as ``(d, M)`` planes (``q.T``), one
@@ -227,13 +240,13 @@ class Columns:
     def pairs(self, q: torch.Tensor):
         """Yield ``(query index, sorted-buffer index)`` chunks covering every buffer point within
         ``reach`` of each query (and some a little beyond)."""
-        d, reach = self.dim, self.reach
+        d, reach, side = self.dim, self.reach, self.side
         lat = q[:, : d - 1]
-        cols = torch.floor((lat - self.origin) / reach).long()[:, None, :] + self.offsets  # (M, 3^(d-1), d-1)
+        cols = torch.floor((lat - self.origin) / side).long()[:, None, :] + self.offsets  # (M, C, d-1)
         valid = ((cols >= 0) & (cols < self.shape)).all(-1)
         # lateral distance from the query to each column's box, and the slab it leaves
-        box_lo = self.origin + cols.to(q.dtype) * reach
-        gap = (box_lo - lat[:, None]).clamp_min(0) + (lat[:, None] - box_lo - reach).clamp_min(0)
+        box_lo = self.origin + cols.to(q.dtype) * side
+        gap = (box_lo - lat[:, None]).clamp_min(0) + (lat[:, None] - box_lo - side).clamp_min(0)
         rest = reach * reach - (gap * gap).sum(-1)
         valid &= rest >= 0
         half = rest.clamp_min(0).sqrt().double()
@@ -256,10 +269,20 @@ class Columns:
         yield from segment_pairs(owner, lo, lengths)
 
 
-@functools.lru_cache(maxsize=8)
-def _neighbour_offsets(k: int, device: str) -> torch.Tensor:
-    """The ``3^k`` offsets in ``{-1, 0, 1}^k``, ``(3^k, k)`` (built once: read-only)."""
-    return torch.stack(torch.meshgrid(*[torch.arange(-1, 2, device=device)] * k, indexing="ij"), -1).reshape(-1, k)
+@functools.lru_cache(maxsize=16)
+def _neighbour_offsets(k: int, split: int, device: str) -> torch.Tensor:
+    """The offsets in ``{-split, ..., split}^k``, ``((2 split + 1)^k, k)`` (built once: read-only)."""
+    steps = torch.arange(-split, split + 1, device=device)
+    return torch.stack(torch.meshgrid(*[steps] * k, indexing="ij"), -1).reshape(-1, k)
+
+
+def _column_split(n: int, extent: list[float], reach: float) -> int:
+    """Columns of ``reach / split``: 1 unless a query's ``split = 1`` box would hold hundreds of
+    points (the buffer spread evenly over its bounding box)."""
+    d = len(extent)
+    volume = math.prod(max(e, reach) for e in extent)
+    load = n * 2 * reach * (3 * reach) ** (d - 1) / volume  # points in one query's candidate box
+    return 1 if load < _SPLIT_LOADS[0] else 2 if load < _SPLIT_LOADS[1] else 3
 
 
 class RadiusGrid:

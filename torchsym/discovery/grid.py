@@ -37,9 +37,9 @@ _RESOLUTIONS = (3, 2, 1)
 _MAX_CELLS = {3: 1 << 22, 2: 1 << 22, 1: 1 << 24}
 _CELLS_PER_POINT = 64
 _COLUMNS_PER_POINT = 16  # beyond it the column index bisects instead of keeping a slice table
-_SPLIT_LOADS = (5000, 8000)  # points in a query's box above which the column index splits its columns by 2, 3
-# (interleaved timings of exact membership: split 1 best up to 7500 points in a ball of radius 0.25 (load ~2000),
-# 1 and 2 even at 1e5 points (~3600), 3 best from 3e5 (~11 000; 1.5x) to 1e6 (~36 000; 2-3x))
+_SPLIT_LOADS = (6000, 50000)  # points in a query's box above which the column index splits its columns by 2, 3
+# (exact membership of 24 000 images, interleaved: split 1 best on 7500 points (loads 270 and 2200) and 1e5
+# (3600; 2: 1.15x slower), 2 best on 3e5 (11 000: 1.17x faster than 1) and 1e6 (36 000: 1.8x; 3 the same)
 
 
 def _lattice_min(f: torch.Tensor, weights: dict[int, int], far: int) -> torch.Tensor:

@@ -87,9 +87,9 @@ def segment_pairs(owner: torch.Tensor, lo: torch.Tensor, lengths: torch.Tensor, 
         stop = min(max(stop, start + 1), n)
         ln = lengths[start:stop]
         total = int(ln.sum())
-        if total:
-            yield (owner[start:stop].repeat_interleave(ln),
-                   torch.repeat_interleave(lo[start:stop] - (torch.cumsum(ln, 0) - ln), ln)
+        if total:  # output_size given: repeat_interleave is ~2.5x slower here when it must find it
+            yield (owner[start:stop].repeat_interleave(ln, output_size=total),
+                   torch.repeat_interleave(lo[start:stop] - (torch.cumsum(ln, 0) - ln), ln, output_size=total)
                    + torch.arange(total, device=lo.device))
         start = stop
 

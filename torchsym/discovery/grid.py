@@ -187,8 +187,8 @@ class Columns:
 
     ``split`` (default: from the buffer's density) trades columns for candidates: a query reads
     a box of ``(3 reach)^(d-1)`` laterally with ``split = 1``, about ``(2 reach)^(d-1)`` (its
-    corner columns trimmed) with finer columns, which pays where the boxes hold hundreds of
-    points.
+    corner columns trimmed) with finer columns, which pays where the boxes hold thousands of
+    points (from about 3e5 points in the benchmark's half-ball; see ``_SPLIT_LOADS``).
     """
 
     def __init__(self, buffer: torch.Tensor, reach: float, split: int | None = None):
@@ -242,7 +242,8 @@ class Columns:
         ``reach`` of each query (and some a little beyond)."""
         d, reach, side = self.dim, self.reach, self.side
         lat = q[:, : d - 1]
-        cols = torch.floor((lat - self.origin) / side).long()[:, None, :] + self.offsets  # (M, C, d-1)
+        # (M, C, d-1): the C = (2 split + 1)^(d-1) neighbouring columns of each query
+        cols = torch.floor((lat - self.origin) / side).long()[:, None, :] + self.offsets
         valid = ((cols >= 0) & (cols < self.shape)).all(-1)
         # lateral distance from the query to each column's box, and the slab it leaves
         box_lo = self.origin + cols.to(q.dtype) * side
@@ -277,7 +278,7 @@ def _neighbour_offsets(k: int, split: int, device: str) -> torch.Tensor:
 
 
 def _column_split(n: int, extent: list[float], reach: float) -> int:
-    """Columns of ``reach / split``: 1 unless a query's ``split = 1`` box would hold hundreds of
+    """Columns of ``reach / split``: 1 unless a query's ``split = 1`` box would hold thousands of
     points (the buffer spread evenly over its bounding box)."""
     d = len(extent)
     volume = math.prod(max(e, reach) for e in extent)

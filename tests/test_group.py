@@ -554,3 +554,34 @@ def test_batched_membership_agrees_with_contains():
         batched = grp._contains_all(mats, atol=1e-6)
         assert batched.tolist() == [grp.contains(m, atol=1e-6) for m in mats]
         assert 0 < int(batched.sum()) < mats.shape[0]
+
+
+def test_describe_matrix_round_trips_every_kind_of_orthogonal_matrix():
+    # each matrix rebuilt from what describe_matrix says of it: kind, axis (sign-normalised:
+    # first clear component positive) and angle
+    g = torch.Generator().manual_seed(7)
+    axes = torch.randn(40, 3, generator=g, dtype=F64)
+    axes[:3] = torch.eye(3, dtype=F64)  # coordinate axes too
+    angles = torch.rand(40, generator=g, dtype=F64) * 2 * math.pi
+    angles[3] = math.pi  # a half-turn: the axis comes from the symmetric part
+    turns = angles.clone()
+    turns[3] = 1.0  # a rotoreflection by pi is the inversion
+    built = {"rotation": rotation_3d(axes, angles), "rotoreflection": rotoreflection_3d(axes, turns),
+             "reflection": reflection_3d(axes)}
+    for kind, mats in built.items():
+        for m in mats:
+            info = describe_matrix(m)
+            assert info["kind"] == kind
+            axis = torch.tensor(info["axis"], dtype=F64)
+            lead = axis[axis.abs() > 1e-6][0]
+            assert float(axis.norm()) == pytest.approx(1.0, abs=1e-12) and float(lead) > 0
+            ang = torch.tensor([info["angle"]], dtype=F64)
+            again = {"rotation": lambda: rotation_3d(axis, ang)[0], "reflection": lambda: reflection_3d(axis)[0],
+                     "rotoreflection": lambda: rotoreflection_3d(axis, ang)[0]}[kind]()
+            assert torch.allclose(again, m, atol=1e-12)
+    assert describe_matrix(EYE3)["kind"] == "identity" and describe_matrix(-EYE3)["kind"] == "inversion"
+    for t in angles[:10].tolist():
+        r = describe_matrix(rot2(t)[0])
+        assert r["kind"] == "rotation" and torch.allclose(rot2(r["angle"]), rot2(t), atol=1e-12)
+        f = describe_matrix(ref2(t / 2)[0])  # the mirror line at t / 2
+        assert f["kind"] == "reflection" and f["angle"] == pytest.approx(t / 2 % math.pi, abs=1e-12)

@@ -23,7 +23,7 @@ import math
 
 import torch
 
-from .membership import radius_levels, scaled_nn_distance, segment_pairs, sort_keys
+from .membership import radius_levels, scaled_nn_distance, segment_pairs, slice_starts, sort_keys
 
 __all__ = ["BallGrid", "Columns", "RadiusGrid", "MISS", "MAYBE", "HIT"]
 
@@ -221,9 +221,7 @@ class Columns:
             self.z_step = (self.z_span - 1.0) / self.buckets
             ids = torch.floor(z.index_select(0, self.order) / self.z_step).long().clamp_(0, self.buckets - 1)
             ids.add_(col.index_select(0, self.order), alpha=self.buckets)
-            # start[j]: the points in slices below j (counted at j + 1, summed in place)
-            self.start = torch.zeros(n_cols * self.buckets + 1, dtype=torch.long, device=buffer.device)
-            self.start.index_add_(0, ids + 1, torch.ones_like(ids)).cumsum_(0)
+            self.start = slice_starts(ids, n_cols * self.buckets)
         self.keys = keys if self.start is None else None  # the bisection's sorted keys
         self.planes = self.points.T.contiguous()  # (d, N): a coordinate gathers contiguously
         self.offsets = _neighbour_offsets(d - 1, split, str(buffer.device))

@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-__all__ = ["scaled_nn_distance", "nearest_scan", "knn_distance", "radius_levels", "segment_pairs", "sort_keys"]
+__all__ = ["scaled_nn_distance", "nearest_scan", "knn_distance", "radius_levels", "segment_pairs", "slice_starts",
+           "sort_keys", "sort_small"]
 
 _PAIR_BUDGET = 1 << 22  # distance entries per chunk (~16 MB in float32)
 
@@ -100,4 +101,19 @@ def sort_keys(keys: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     if keys.device.type != "cpu":
         return torch.sort(keys)
     order = torch.from_numpy(np.argsort(keys.detach().numpy()))
-    return keys[order], order
+    return keys.index_select(0, order), order
+
+
+def sort_small(ids: torch.Tensor) -> torch.Tensor:
+    """The order sorting ``ids`` (integers below 2^16, as floats): by numpy's radix sort on the CPU."""
+    if ids.device.type != "cpu":
+        return torch.sort(ids).indices
+    return torch.from_numpy(np.argsort(ids.numpy().astype(np.uint16), kind="stable"))
+
+
+def slice_starts(ids: torch.Tensor, size: int, dtype=torch.long) -> torch.Tensor:
+    """``start[j]`` = how many of the integer ``ids`` (each ``< size``) are below ``j``, for ``j <=
+    size``: where slice ``j`` begins among the ids sorted (counted at ``j + 1``, summed in place)."""
+    start = torch.zeros(size + 1, dtype=dtype, device=ids.device)
+    start.index_add_(0, ids.long() + 1, torch.ones(ids.shape[0], dtype=dtype, device=ids.device))
+    return start.cumsum_(0)

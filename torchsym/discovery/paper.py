@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import functools
 import time
 
@@ -86,8 +87,7 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
               "reflection over plane xoy (z -> -z)"])
     for i in range(d):
         results.append((None, fixed_family(names[i], "reflection", flips[i : i + 1].clone(), conf[i : i + 1],
-                                            [{k: list(v) if isinstance(v, list) else v
-                                              for k, v in described[i].items()}])))  # a copy
+                                            [copy.deepcopy(described[i])])))  # the report's own
     for _, res in results:
         res.accepted = res.confidence > thr
     timings["test"] = time.perf_counter() - t0

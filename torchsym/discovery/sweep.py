@@ -30,11 +30,10 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import torch
 
 from ..transforms import perpendicular
-from .membership import radius_levels, segment_pairs, sort_keys
+from .membership import radius_levels, segment_pairs, slice_starts, sort_keys, sort_small
 
 __all__ = ["sweep_hits", "angle_grid"]
 
@@ -193,8 +192,7 @@ def _windowed_segments(a, b, eps_max, planar, need, increment, count):
     if load > _DENSE * max(1, owner.numel()):
         cell_b, win, owner, _ = _windows(a, b, eps_max, planar, runs, 2)
     cell, lo_ang, hi_ang = win
-    n_cells = int(cell_b.max()) + 1 if cell_b.numel() else 1
-    n_cells = max(n_cells, int(cell.max()) + 1 if cell.numel() else 1)
+    n_cells = int(max(cell_b.max(), cell.max() if cell.numel() else 0)) + 1
     slices = min(_SLICES, 65535 // n_cells)
     if slices >= _MIN_SLICES:
         # a slice table instead of two bisections (torch's searchsorted costs ~40 ns a query
@@ -204,11 +202,8 @@ def _windowed_segments(a, b, eps_max, planar, need, increment, count):
         # numpy sorts by radix.
         scale = slices / (2 * math.pi)
         ids = cell_b * slices + torch.floor((pb.double() + math.pi) * scale).clamp_(0, slices - 1)
-        order = _sort_small(ids)
-        # start[j]: the points in slices below j (counted at j + 1, summed in place)
-        start = torch.zeros(n_cells * slices + 1, dtype=torch.int32, device=ids.device)
-        start.index_add_(0, ids.long().add_(1), torch.ones(ids.shape[0], dtype=torch.int32, device=ids.device))
-        start.cumsum_(0)
+        order = sort_small(ids)
+        start = slice_starts(ids, n_cells * slices, torch.int32)
         first = cell * slices + torch.floor(lo_ang * scale).clamp_(0, slices - 1)
         last = cell * slices + torch.floor(hi_ang * scale).clamp_(0, slices - 1) + 1
         lo, hi = start.index_select(0, first.long()).long(), start.index_select(0, last.long()).long()
@@ -217,13 +212,6 @@ def _windowed_segments(a, b, eps_max, planar, need, increment, count):
     lo = torch.searchsorted(key_b, (cell * 8 + lo_ang).contiguous(), side="left")
     hi = torch.searchsorted(key_b, (cell * 8 + hi_ang).contiguous(), side="right")
     return order, lo, hi, owner
-
-
-def _sort_small(ids: torch.Tensor) -> torch.Tensor:
-    """The order sorting ``ids`` (integers below 2^16, as floats), by radix on the CPU."""
-    if ids.device.type != "cpu":
-        return torch.sort(ids).indices
-    return torch.from_numpy(np.argsort(ids.numpy().astype(np.uint16), kind="stable"))
 
 
 def _windows(a, b, eps_max, planar, runs, split):
@@ -305,7 +293,6 @@ def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):
     start = torch.arange(n_tests, device=device, dtype=a.dtype) * (width if exact else 0)
     rows_a = torch.stack([a[0], a[1] / increment, a[2], -a[0] * a[0], -start], 1)
     rows_b = torch.stack([2 * b[0], b[1] / increment, b[2], b[0] * b[0] - eps2, torch.zeros_like(b[0])], 1)
-    one = None
     for ti, bi in segment_pairs(owner, lo, lengths):
         pa, pb = rows_a.index_select(0, ti), rows_b.index_select(0, bi)
         diffs = pb - pa  # (2 r_b - r_a, u_b - u_a, z_b - z_a, r_a^2 + r_b^2 - eps^2, row start)
@@ -325,15 +312,14 @@ def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):
         k1 = torch.floor(arc_hi + (arc_hi >= period) * (count - period)) + 1
         # at least [k0, k0): nothing; the whole circle (cos <= -1) at least [k0, k0 + count)
         k1 = torch.maximum(k1, torch.add(k0, (cos_a <= -1).to(k0.dtype), alpha=count)).clamp_max_(2 * count)
-        if one is None or one.numel() < ti.numel():
-            one = torch.ones(ti.numel(), dtype=torch.int32, device=device)
         # +1 at k0, -1 at k1 in the test's row
         if exact:  # int32 indices: less traffic than int64
             k0, k1 = k0.add_(base).to(torch.int32), k1.add_(base).to(torch.int32)
         else:
             k0, k1 = k0.long().add_(ti, alpha=width), k1.long().add_(ti, alpha=width)
-        diff.index_add_(0, k0, one[: ti.numel()])
-        diff.index_add_(0, k1, one[: ti.numel()], alpha=-1)
+        one = torch.ones(ti.numel(), dtype=torch.int32, device=device)
+        diff.index_add_(0, k0, one)
+        diff.index_add_(0, k1, one, alpha=-1)
     # in place, int32: torch promotes an int32 cumsum to int64 (~30x slower here), and a fresh output costs more
     run = diff.view(n_tests, width).cumsum_(1)
     return (run[:, :count] + run[:, count : 2 * count]) > 0

@@ -35,7 +35,7 @@ def test_cuda_block_split_matches_cpu():
 def test_cuda_grids_and_windowed_sweep_match_cpu():
     from torchsym.discovery.grid import BallGrid, RadiusGrid
     from torchsym.discovery.nearest import ScaledNearest
-    from torchsym.discovery.sweep import sweep_hits
+    from torchsym.discovery.sweep import sweep_axes, sweep_hits
 
     g = torch.Generator().manual_seed(0)
     buf = torch.rand(3000, 3, generator=g, dtype=torch.float64) * 2 - 1
@@ -51,3 +51,9 @@ def test_cuda_grids_and_windowed_sweep_match_cpu():
     cpu = sweep_hits(q[:300], buf, axis, 0.034, 185, 0.07, need=need)
     gpu = sweep_hits(q[:300].cuda(), buf.cuda(), axis.cuda(), 0.034, 185, 0.07, need=need.cuda())
     assert (gpu.cpu() != cpu).double().mean() < 1e-3  # float ties at an arc's end aside
+    axes = torch.tensor([[1.0, 0.0, 0.0], [0.0, 0.6, 0.8]], dtype=torch.float64)  # two axes, one pass
+    need2 = torch.rand(2, 300, 185, generator=g) < 0.2
+    tests2 = torch.stack([q[:300], q[300:600]])
+    cpu2 = sweep_axes(tests2, buf, axes, 0.034, 185, 0.3, need=need2)  # windows by the slice table
+    gpu2 = sweep_axes(tests2.cuda(), buf.cuda(), axes.cuda(), 0.034, 185, 0.3, need=need2.cuda())
+    assert (gpu2.cpu() != cpu2).double().mean() < 1e-3

@@ -5,7 +5,7 @@ import math
 import pytest
 import torch
 
-from torchsym.discovery.membership import scaled_nn_distance
+from torchsym.discovery.membership import scaled_nn_distance, slice_starts
 from torchsym.discovery.sweep import sweep_hits
 from torchsym.transforms import rotation_2d, rotation_3d
 
@@ -109,3 +109,38 @@ def test_radii_over_a_wide_range_are_swept_in_levels_and_stay_exact():
     assert 0.05 < float(hits.double().mean()) < 0.95
     need = torch.rand(150, count, generator=g) < 0.3
     assert torch.equal(sweep_hits(tests, buf, ax, inc, count, radius, need=need), hits & need)
+
+
+@pytest.mark.parametrize("per_point", [False, True], ids=["fixed-eps", "per-point-radius"])
+@pytest.mark.parametrize("cells", ["all-pairs", "eps", "eps/2", "eps-bisect"])
+def test_axes_swept_together_answer_as_each_alone(per_point, cells, monkeypatch):
+    # several axes share one pass (each axis its own block of cells): no pair may mix two axes,
+    # whichever way the pairs are found, and in chunks of pairs as small as the answer needs
+    import torchsym.discovery.sweep as sweep
+    from torchsym.discovery.sweep import sweep_axes
+
+    monkeypatch.setattr(sweep, "_DENSE", 0.0 if cells == "eps/2" else math.inf)
+    monkeypatch.setattr(sweep, "_CHUNK", 700)
+    # the windows through the slice table (fewer slices than the library's least: the answer
+    # must not depend on them) or, forced, by bisection
+    monkeypatch.setattr(sweep, "_MIN_SLICES", 1 << 20 if cells == "eps-bisect" else 32)
+    tables = []
+    monkeypatch.setattr(sweep, "slice_starts", lambda *a: tables.append(1) or slice_starts(*a))
+    g = torch.Generator().manual_seed(4)
+    buf = torch.rand(300, 3, generator=g, dtype=torch.float64) * 2 - 1
+    axes = torch.tensor([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [1.0, 2.0, 3.0]], dtype=torch.float64)
+    axes = axes / axes.norm(dim=1, keepdim=True)
+    tests = buf[torch.randint(300, (3, 120), generator=g)] * 0.9  # each axis its own tests
+    radius = torch.rand(300, generator=g, dtype=torch.float64) * 0.1 + 0.1 if per_point else 0.2
+    inc = 0.034
+    count = math.ceil(2 * math.pi / inc)
+    need = None if cells == "all-pairs" else torch.rand(3, 120, count, generator=g) < 0.3
+    together = sweep_axes(tests, buf, axes, inc, count, radius, need=need)
+    assert bool(tables) == (cells in ("eps", "eps/2"))
+    alone = torch.stack([sweep_hits(tests[k], buf, axes[k], inc, count, radius,
+                                    need=None if need is None else need[k]) for k in range(3)])
+    assert together.shape == (3, 120, count)
+    assert torch.equal(together, alone)
+    assert 0.05 < float(together.double().mean()) < 0.95
+    with pytest.raises(ValueError, match="one axis"):
+        sweep_axes(tests[:2, :, :2], buf[:, :2], None, inc, count, radius)

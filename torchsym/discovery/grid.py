@@ -138,15 +138,19 @@ class BallGrid:
         return self._states(plane.to(self.buffer.dtype) * self._scale for plane in planes)
 
     def classify_images(self, mats: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
-        """``(K, d, d)`` maps and ``(T, d)`` points -> ``(T, K)`` states of ``mats[k] @ points[t]``.
+        """``(K, d, d)`` maps and ``(T, d)`` points -> ``(T, K)`` states of ``mats[k] @ points[t]``;
+        with leading batch dims, ``(F, K, d, d)`` and ``(F, T, d)`` -> ``(F, T, K)``, the
+        images of each batch's points under its own maps.
 
         One matrix product gives every image's coordinates in cells (the cell scale folded into
-        it), laid out ``(T, d, K)`` so that each coordinate plane is read contiguously.
+        it), laid out ``(..., T, d, K)`` so that each coordinate plane is read contiguously.
         """
         dtype = self.buffer.dtype
-        k, d = mats.shape[0], self.dim
-        w = mats.to(dtype).permute(2, 1, 0).reshape(d, d * k) * self._scale  # w[j, i k + m] = mats[m, i, j]
-        return self._states((points.to(dtype) @ w).view(points.shape[0], d, k).unbind(1))
+        k, d = mats.shape[-3], self.dim
+        # w[..., j, i k + m] = mats[..., m, i, j]
+        w = mats.to(dtype).movedim(-3, -1).transpose(-3, -2).reshape(*mats.shape[:-3], d, d * k) * self._scale
+        prod = torch.matmul(points.to(dtype), w)
+        return self._states(prod.view(*points.shape[:-1], d, k).unbind(-2))
 
     def _states(self, scaled) -> torch.Tensor:
         """States from coordinate planes already in cell units (each a temporary: changed in place)."""

@@ -105,10 +105,17 @@ def sort_keys(keys: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 def sort_small(ids: torch.Tensor) -> torch.Tensor:
-    """The order sorting ``ids`` (integers below 2^16, as floats): by numpy's radix sort on the CPU."""
+    """The order sorting ``ids`` (integers below 2^16, as floats), row by row for a ``(K, n)``
+    tensor: flat indices into it, row 0's sorted first (numpy's radix sort on the CPU)."""
     if ids.device.type != "cpu":
-        return torch.sort(ids).indices
-    return torch.from_numpy(np.argsort(ids.numpy().astype(np.uint16), kind="stable"))
+        if ids.dim() == 1:
+            return torch.sort(ids).indices
+        rows = torch.arange(ids.shape[0], device=ids.device, dtype=ids.dtype)[:, None] * 65536
+        return torch.sort((ids + rows).reshape(-1)).indices
+    order = np.argsort(ids.numpy().astype(np.uint16), axis=-1, kind="stable")
+    if ids.dim() == 2 and ids.shape[0] > 1:
+        order += np.arange(0, ids.numel(), ids.shape[1], dtype=order.dtype)[:, None]
+    return torch.from_numpy(order.reshape(-1))
 
 
 def slice_starts(ids: torch.Tensor, size: int, dtype=torch.long) -> torch.Tensor:

@@ -17,7 +17,7 @@ from .report import SymmetryReport
 from .scoring import (
     describe_elements,
     fixed_family,
-    grid_family,
+    grid_families,
     point_sample,
     representatives,
     sweep_family,
@@ -36,12 +36,12 @@ def _coordinate_flips(d: int):
 
 
 @functools.lru_cache(maxsize=8)
-def _axis_rotations(axis: int, increment: float, count: int, device: str) -> torch.Tensor:
-    """The rotations about coordinate axis ``axis`` at the grid angles, ``(count, 3, 3)``, built
+def _axis_rotations(increment: float, count: int, device: str) -> torch.Tensor:
+    """The rotations about each coordinate axis at the grid angles, ``(3, count, 3, 3)``, built
     once (read-only: callers derive new tensors from it)."""
     eye = torch.eye(3, dtype=torch.float64, device=device)
-    return rotation_3d(eye[axis].expand(count, 3),
-                       torch.arange(count, dtype=torch.float64, device=device) * increment)
+    angles = torch.arange(count, dtype=torch.float64, device=device) * increment
+    return torch.stack([rotation_3d(eye[axis].expand(count, 3), angles) for axis in range(3)])
 
 
 def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> SymmetryReport:
@@ -68,15 +68,18 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
 
         def within(q):
             return scaled_nn_distance(q, buf, eps) <= 1
-    results = []
+    results, fams, tests = [], [], []
     for axis in axes:
         label = "" if axis is None else " about " + "xyz"[int(axis.argmax())]
         fam = Family("rotation" + label, "rotation", axis, eye)
         if grid is None:
             results.append((fam, sweep_family(fam, [(draw(), pts, eps)], inc, count)))
         else:
-            rotations = None if axis is None else _axis_rotations(int(axis.argmax()), inc, count, str(pts.device))
-            results.append((fam, grid_family(fam, draw().to(dtype), buf, grid, inc, count, rotations)))
+            fams.append(fam)
+            tests.append(draw().to(dtype))
+    if fams:  # every axis's rotations at once: one lookup, one sweep
+        rotations = None if d == 2 else _axis_rotations(inc, count, str(pts.device))
+        results.extend(zip(fams, grid_families(fams, torch.stack(tests), buf, grid, inc, count, rotations)))
     # reflections over each coordinate axis (2-D) / plane (3-D): negate one coordinate
     flips, described = _coordinate_flips(d)
     tests = torch.stack([draw() for _ in range(d)])  # fresh draws per candidate, (d, T, d)

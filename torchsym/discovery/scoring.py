@@ -12,9 +12,9 @@ from .bands import band_centres
 from .candidates import Family
 from .grid import HIT, MAYBE
 from .report import FamilyResult
-from .sweep import sweep_hits
+from .sweep import sweep_axes, sweep_hits
 
-__all__ = ["sweep_family", "grid_family", "fixed_family", "representatives", "describe_elements", "point_sample"]
+__all__ = ["sweep_family", "grid_families", "fixed_family", "representatives", "describe_elements", "point_sample"]
 
 _SAMPLE = 2000  # buffer points a report keeps for its figures
 
@@ -33,19 +33,28 @@ def sweep_family(fam: Family, folds, increment, count) -> FamilyResult:
     return family_result(fam, hits, increment, count)
 
 
-def grid_family(fam: Family, tests, buffer, grid, increment, count, rotations=None) -> FamilyResult:
-    """Score a family at one fixed epsilon: the grid settles most (test, angle) entries, the
-    windowed sweep the rest (``grid`` a :class:`~.grid.BallGrid` of ``buffer``; ``rotations``:
-    the family's rotations at the grid angles, when the caller has them)."""
-    pre = tests @ fam.pre.to(tests.dtype).T
+def grid_families(fams: list[Family], tests, buffer, grid, increment, count, rotations=None) -> list[FamilyResult]:
+    """Score families at one fixed epsilon: a lookup of every image settles most (test, angle)
+    entries, one windowed sweep over all the families' axes the rest (``tests``:
+    ``(F, T, d)``, each family's own; ``grid`` a :class:`~.grid.BallGrid` of ``buffer``;
+    ``rotations``: ``(F, count, d, d)``, the families' rotations at the grid angles, when the
+    caller has them)."""
+    pre = torch.stack([t @ f.pre.to(t.dtype).T for f, t in zip(fams, tests)])
     if rotations is None:
-        rotations = fam.rotations(torch.arange(count, dtype=torch.float64, device=fam.pre.device) * increment)
-    state = grid.classify_images(rotations, pre)  # (T, count)
-    need = state == MAYBE
+        angles = torch.arange(count, dtype=torch.float64, device=pre.device) * increment
+        rotations = torch.stack([f.rotations(angles) for f in fams])
+    # family by family: one batched lookup ran 1.2x slower here (its temporaries are 3x larger)
+    state = torch.stack([grid.classify_images(r, p) for r, p in zip(rotations, pre)])  # (F, T, count)
     hits = state == HIT
-    if bool(need.any()):
-        hits |= sweep_hits(pre, buffer, fam.axis, increment, count, grid.eps, need=need)
-    return family_result(fam, hits, increment, count, rotations @ fam.pre)
+    need = state == MAYBE
+    todo = [i for i, wanted in enumerate(need.flatten(1).any(1).tolist()) if wanted]
+    if todo:
+        axes = None if fams[0].axis is None else torch.stack([fams[i].axis for i in todo])
+        rows = torch.tensor(todo, device=pre.device)
+        found = sweep_axes(pre.index_select(0, rows), buffer, axes, increment, count, grid.eps,
+                           need=need.index_select(0, rows))
+        hits.index_copy_(0, rows, hits.index_select(0, rows) | found)
+    return [family_result(f, hits[i], increment, count, rotations[i] @ f.pre) for i, f in enumerate(fams)]
 
 
 def family_result(fam: Family, hits: torch.Tensor, increment, count, mats=None) -> FamilyResult:

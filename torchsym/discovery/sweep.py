@@ -24,6 +24,10 @@ With a ``need`` mask (the (test, angle) entries a lookup grid could not settle, 
 azimuth windows per run of wanted angles in a buffer sorted by (z, r, azimuth) cells
 (:func:`_windowed_segments`). With per-point radii the buffer is swept in levels of similar
 radius where that prunes more pairs (:func:`_radius_levels`).
+
+Several axes are swept in one pass (:func:`sweep_axes`): each axis's cylindrical coordinates
+form their own block of cells, so no pair mixes two axes, and the few dozen tensor operations
+of a sweep run once for all of them (each costs ~5-50 us here whatever its size).
 """
 
 from __future__ import annotations
@@ -32,11 +36,13 @@ import math
 
 import torch
 
-from ..transforms import perpendicular
 from .membership import radius_levels, segment_pairs, slice_starts, sort_keys, sort_small
 
-__all__ = ["sweep_hits", "angle_grid"]
+__all__ = ["sweep_hits", "sweep_axes", "angle_grid"]
 
+_CHUNK = 1 << 16  # pairs per chunk of the accumulation: its ~30 temporaries of a chunk's size stay
+# small enough to be reused (fresh large tensors page-fault here) and large enough for torch's
+# two threads (1.2x faster than one chunk on the dense benchmark buffer, 290 000 pairs)
 _SLICES, _MIN_SLICES = 1024, 128  # azimuth slices per cell of the windowed sweep's slice table
 _DENSE = 100  # estimated points per eps-cell window above which eps / 2 cells pay (the estimate
 # runs 3-4x the pairs formed: 25 and 150 on the 7500-point half-balls of radius 0.5 and 0.25)
@@ -46,14 +52,36 @@ def angle_grid(increment: float, count: int, *, dtype=torch.float64, device=None
     return torch.arange(count, dtype=dtype, device=device) * increment
 
 
-def _cylindrical(points: torch.Tensor, axis: torch.Tensor | None):
-    if axis is None:  # 2-D: the axis is normal to the plane
-        x, y = points[:, 0], points[:, 1]
+def _frames(axes: torch.Tensor) -> torch.Tensor:
+    """``(K, 3)`` unit axes -> ``(K, 3, 3)`` orthonormal frames, rows ``(e1, e2, u)`` with ``e1``
+    the cross product of ``u`` and its least-aligned coordinate axis (plain floats: a few tiny
+    tensor operations per axis cost more than the arithmetic)."""
+    rows = []
+    for u in axes.tolist():
+        norm = math.sqrt(sum(x * x for x in u))
+        u = [x / norm for x in u]
+        i = min(range(3), key=lambda j: abs(u[j]))
+        helper = [1.0 if j == i else 0.0 for j in range(3)]
+        e1 = _cross(u, helper)
+        n1 = math.sqrt(sum(x * x for x in e1))
+        e1 = [x / n1 for x in e1]
+        rows.append([e1, _cross(u, e1), u])
+    return torch.tensor(rows, dtype=axes.dtype, device=axes.device)
+
+
+def _cross(u, v):
+    return [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]]
+
+
+def _cylindrical(points: torch.Tensor, frames: torch.Tensor | None):
+    """``(K, M, d)`` points (or ``(M, d)``: the same for every frame) -> ``(r, phi, z)``, each
+    ``(K, M)``, about each frame's axis (``frames`` ``None``: 2-D, the axis normal to the plane)."""
+    if frames is None:
+        pts = points if points.dim() == 3 else points[None]
+        x, y = pts[..., 0], pts[..., 1]
         z = torch.zeros_like(x)
     else:
-        e1 = perpendicular(axis)
-        e2 = torch.linalg.cross(axis, e1)
-        x, y, z = points @ e1, points @ e2, points @ axis
+        x, y, z = torch.matmul(frames, points.transpose(-1, -2)).unbind(1)  # (K, M) each
     return torch.hypot(x, y), torch.atan2(y, x), z
 
 
@@ -85,33 +113,62 @@ def sweep_hits(
         ``(T, count)`` bool tensor: ``hits[i, k]`` iff ``R(k * increment) tests[i]`` is within
         ``radius`` of some buffer point (and, with ``need``, ``need[i, k]``).
     """
+    axes = None if axis is None else axis.reshape(1, -1)
+    return sweep_axes(tests[None], buffer, axes, increment, count, radius,
+                      None if need is None else need[None])[0]
+
+
+def sweep_axes(
+    tests: torch.Tensor,
+    buffer: torch.Tensor,
+    axes: torch.Tensor | None,
+    increment: float,
+    count: int,
+    radius,
+    need: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """:func:`sweep_hits` for ``K`` axes at once, each with its own test points, in one pass.
+
+    Args:
+        tests: ``(K, T, d)``: test points of each axis.
+        buffer: ``(N, d)`` buffer points (the same for every axis).
+        axes: ``(K, 3)`` axes (3-D; normalised here) or ``None`` (2-D, ``K = 1``).
+        increment, count, radius: as :func:`sweep_hits`.
+        need: optional ``(K, T, count)`` bool, as :func:`sweep_hits`'s per axis.
+
+    Returns:
+        ``(K, T, count)`` bool tensor.
+    """
     device = tests.device
     work = torch.float64 if tests.dtype == torch.float64 else torch.float32
     tests, buffer = tests.to(work), buffer.to(work)
-    if axis is not None:
-        axis = axis.to(device=device, dtype=work)
-        axis = axis / axis.norm()
+    k, t = tests.shape[:2]
+    if axes is None and k != 1:
+        raise ValueError(f"a 2-D sweep has one axis, got tests for {k}")
+    frames = None if axes is None else _frames(axes.to(device=device, dtype=work))
     per_point = isinstance(radius, torch.Tensor) and radius.dim() == 1
     rad = radius.to(device=device, dtype=work) if per_point else None
-    a = _cylindrical(tests, axis)
+    a = tuple(v.reshape(-1) for v in _cylindrical(tests, frames))  # (K T,) each
     a_rows = torch.stack(a)
-    b_all = _cylindrical(buffer, axis)
+    b_all = _cylindrical(buffer, frames)  # (K, N) each
+    flat_need = None if need is None else need.to(device).reshape(k * t, count)
     hits = None
     # per-point radii: the candidate pairs are pruned by the largest radius, so sweep the buffer
     # in levels of radii within a factor of 2 (each pruned by its own largest) and join the hits
-    for rows in _radius_levels(rad, axis is None):
-        b = b_all if rows is None else tuple(v[rows] for v in b_all)
+    for rows in _radius_levels(rad, axes is None):
+        b = b_all if rows is None else tuple(v[:, rows] for v in b_all)
         r = None if rad is None else (rad if rows is None else rad[rows])
         eps_max = float(radius) if r is None else float(r.max())
         if need is None:
-            order, lo, hi, owner = _all_segments(a, b, eps_max, axis is None)
+            order, lo, hi, owner = _all_segments(a, b, eps_max, axes is None, t)
         else:
-            order, lo, hi, owner = _windowed_segments(a, b, eps_max, axis is None, need.to(device), increment,
-                                                      count)
-        part = _accumulate(a_rows, torch.stack(b)[:, order], None if r is None else r[order], eps_max,
+            order, lo, hi, owner = _windowed_segments(a, b, eps_max, axes is None, flat_need, increment, count, t)
+        b_rows = torch.stack(b).reshape(3, -1)[:, order]
+        part = _accumulate(a_rows, b_rows, None if r is None else r.repeat(k)[order], eps_max,
                            lo, hi, owner, increment, count)
         hits = part if hits is None else hits | part
-    return hits if need is None else hits & need
+    hits = hits if need is None else hits & flat_need
+    return hits.view(k, t, count)
 
 
 def _radius_levels(rad: torch.Tensor | None, planar: bool):
@@ -129,22 +186,33 @@ def _radius_levels(rad: torch.Tensor | None, planar: bool):
     return rows if split < 0.6 * rad.numel() * float(rad.max()) ** power else [None]
 
 
-def _all_segments(a, b, eps_max, planar):
+def _all_segments(a, b, eps_max, planar, per_axis):
     """Every candidate pair: ``|r_b - r_a| <= eps`` and (3-D) ``z_b`` within about ``eps`` of ``z_a``.
 
-    The buffer is sorted by (z bin, r) with bins of ``eps / 2``, so the candidates of each of the
-    five nearest z bins form one contiguous range, found by bisection.
+    The buffer is sorted by (axis, z bin, r) with bins of ``eps / 2``, so the candidates of each
+    of the five nearest z bins form one contiguous range, found by bisection (``a``: flat ``(K
+    per_axis,)`` tests' coordinates, ``b``: ``(K, n)`` the buffer's about each axis).
     """
     (ra, _, za), (rb, _, zb) = a, b
+    k = rb.shape[0]
     if planar:
-        key_b = rb
+        key_b = rb.reshape(-1)
         seg_lo_key, seg_hi_key = (ra - eps_max)[:, None], (ra + eps_max)[:, None]
     else:
         bin_w = eps_max / 2
         span = float(rb.max()) + 4 * eps_max + 1.0  # r range per bin, with room either side
-        key_b = torch.floor(zb / bin_w) * span + rb
+        zbin_b = torch.floor(zb / bin_w)
+        z0 = float(zbin_b.min()) - 3  # every axis's bins from 0, with room for the tests' offsets
+        n_z = float(zbin_b.max()) - z0 + 3
+        zbin_b = zbin_b - z0
+        if k > 1:  # one block of bins per axis
+            zbin_b = zbin_b + torch.arange(k, dtype=zb.dtype, device=zb.device)[:, None] * n_z
+        key_b = (zbin_b * span + rb).reshape(-1)
         offsets = torch.arange(-2, 3, device=ra.device, dtype=ra.dtype)
-        zbin_a = torch.floor(za / bin_w)[:, None] + offsets
+        zbin_a = torch.floor(za / bin_w)[:, None] + (offsets - z0)
+        if k > 1:
+            zbin_a = (zbin_a.view(k, per_axis, 5) + torch.arange(k, dtype=za.dtype, device=za.device)[:, None, None]
+                      * n_z).view(-1, 5)
         seg_lo_key = zbin_a * span + (ra - eps_max)[:, None]
         seg_hi_key = zbin_a * span + (ra + eps_max)[:, None]
     key_b, order = sort_keys(key_b)
@@ -154,8 +222,10 @@ def _all_segments(a, b, eps_max, planar):
     return order, lo, hi, owner
 
 
-def _windowed_segments(a, b, eps_max, planar, need, increment, count):
-    """The candidate pairs whose arc can reach an angle ``need`` asks for.
+def _windowed_segments(a, b, eps_max, planar, need, increment, count, per_axis):
+    """The candidate pairs whose arc can reach an angle ``need`` asks for (``a``: flat ``(K
+    per_axis,)`` tests' coordinates, ``b``: ``(K, n)`` the buffer's about each of the ``K`` axes,
+    ``need``: ``(K per_axis, count)``).
 
     The buffer is sorted by (z bin, r bin, azimuth), bins of ``eps`` (``eps / 2`` on a dense
     buffer, see below). A pair's arc is
@@ -188,36 +258,43 @@ def _windowed_segments(a, b, eps_max, planar, need, increment, count):
     tail = torch.cat([head[1:] - 1, head.new_tensor([new.numel() - 1])]) if head.numel() else head
     runs = run_t[head], k_lo[head].double() * increment, k_hi[tail].double() * increment
 
-    cell_b, win, owner, load = _windows(a, b, eps_max, planar, runs, 1)
+    cell_b, win, owner, load, block = _windows(a, b, eps_max, planar, runs, 1)
     if load > _DENSE * max(1, owner.numel()):
-        cell_b, win, owner, _ = _windows(a, b, eps_max, planar, runs, 2)
+        cell_b, win, owner, _, block = _windows(a, b, eps_max, planar, runs, 2)
     cell, lo_ang, hi_ang = win
-    n_cells = int(max(cell_b.max(), cell.max() if cell.numel() else 0)) + 1
-    slices = min(_SLICES, 65535 // n_cells)
+    k = b[0].shape[0]
+    slices = min(_SLICES, 65535 // block)
     if slices >= _MIN_SLICES:
         # a slice table instead of two bisections (torch's searchsorted costs ~40 ns a query
         # here): the points sorted by (cell, azimuth slice), each window reads its cell's slices
         # from the one holding its start to the one holding its end (a few points too many,
-        # whose arcs are exact: they add no hit where none is). Slice ids fit 16 bits, which
-        # numpy sorts by radix.
+        # whose arcs are exact: they add no hit where none is). Slice ids fit 16 bits within an
+        # axis's block of cells, which numpy sorts by radix, block by block.
         scale = slices / (2 * math.pi)
-        ids = cell_b * slices + torch.floor((pb.double() + math.pi) * scale).clamp_(0, slices - 1)
+        ids = cell_b * slices + torch.floor((pb.double() + math.pi) * scale).clamp_(0, slices - 1)  # (K, n)
         order = sort_small(ids)
-        start = slice_starts(ids, n_cells * slices, torch.int32)
+        if k > 1:  # the blocks' ids after one another
+            ids = ids + torch.arange(k, dtype=ids.dtype, device=ids.device)[:, None] * (block * slices)
+            cell = cell + torch.div(owner, per_axis, rounding_mode="floor").to(cell.dtype) * block
+        start = slice_starts(ids.reshape(-1), k * block * slices, torch.int32)
         first = cell * slices + torch.floor(lo_ang * scale).clamp_(0, slices - 1)
         last = cell * slices + torch.floor(hi_ang * scale).clamp_(0, slices - 1) + 1
         lo, hi = start.index_select(0, first.long()).long(), start.index_select(0, last.long()).long()
         return order, lo, hi, owner
-    key_b, order = sort_keys(cell_b * 8 + (pb.double() + math.pi))  # keys: cell * 8 + (phi + pi)
+    if k > 1:
+        cell_b = cell_b + torch.arange(k, dtype=cell_b.dtype, device=cell_b.device)[:, None] * block
+        cell = cell + torch.div(owner, per_axis, rounding_mode="floor").to(cell.dtype) * block
+    key_b, order = sort_keys((cell_b * 8 + (pb.double() + math.pi)).reshape(-1))  # keys: cell * 8 + (phi + pi)
     lo = torch.searchsorted(key_b, (cell * 8 + lo_ang).contiguous(), side="left")
     hi = torch.searchsorted(key_b, (cell * 8 + hi_ang).contiguous(), side="right")
     return order, lo, hi, owner
 
 
 def _windows(a, b, eps_max, planar, runs, split):
-    """The azimuth windows per (run, cell), cells of ``eps / split``: the buffer's cells, the
-    windows' ``(cell, lo, hi)`` (ranges of ``phi + pi``), their tests, and the expected number of
-    pairs they hold (``load``)."""
+    """The azimuth windows per (run, cell), cells of ``eps / split``: the buffer's cells ``(K,
+    n)``, the windows' ``(cell, lo, hi)`` (ranges of ``phi + pi``), their tests, the expected
+    number of pairs they hold (``load``) and the cells of one axis (``block``). Cells are
+    numbered within each axis's block."""
     (ra, pa, za), (rb, _, zb) = a, b
     run_t, run_lo, run_hi = runs
     device, two_pi = ra.device, 2 * math.pi
@@ -226,6 +303,7 @@ def _windows(a, b, eps_max, planar, runs, split):
     z0 = float(zbin_b.min()) - split - 1
     n_r = float(rbin_b.max()) + 2 * split
     n_z = float(zbin_b.max()) - z0 + 2 * split
+    block = int(n_z * n_r)
     cell_b = ((zbin_b - z0) * n_r + rbin_b).double()
     # (z, r) cells near each test: (2 split + 1)^2 bins (2 split + 1 in 2-D), those within eps of
     # (z_a, r_a), each with its own widest arc: 4 r_a r_b sin^2(d / 2) <= eps^2 - gap^2, with
@@ -257,8 +335,10 @@ def _windows(a, b, eps_max, planar, runs, split):
     lo_ang = run_lo[seg_run] - seg_arc
     length = run_hi[seg_run] - run_lo[seg_run] + 2 * seg_arc
     seg_cell = cell.reshape(-1)[flat]
-    per_cell = torch.bincount(cell_b.long(), minlength=int(n_z * n_r))
-    load = float((per_cell[seg_cell.long()].double() * length.clamp(0, two_pi)).sum()) / two_pi
+    # the load, as if every axis's points were spread like all of them (an estimate: it only
+    # picks the cell size)
+    per_cell = torch.bincount(cell_b.reshape(-1).long(), minlength=block).double() / cell_b.shape[0]
+    load = float((per_cell[seg_cell.long()] * length.clamp(0, two_pi)).sum()) / two_pi
     first = torch.remainder(pa[seg_t].double() + lo_ang + math.pi, two_pi) - math.pi
     last = first + length
     every = length >= two_pi
@@ -270,7 +350,7 @@ def _windows(a, b, eps_max, planar, runs, split):
     hi_win = torch.cat([b1 + math.pi, b2 + math.pi])
     keep = (hi_win >= lo_win).nonzero().squeeze(1)
     win = torch.cat([seg_cell, seg_cell])[keep], lo_win[keep], hi_win[keep]
-    return cell_b, win, torch.cat([seg_t, seg_t])[keep], load
+    return cell_b, win, torch.cat([seg_t, seg_t])[keep], load, block
 
 
 def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):
@@ -293,7 +373,7 @@ def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):
     start = torch.arange(n_tests, device=device, dtype=a.dtype) * (width if exact else 0)
     rows_a = torch.stack([a[0], a[1] / increment, a[2], -a[0] * a[0], -start], 1)
     rows_b = torch.stack([2 * b[0], b[1] / increment, b[2], b[0] * b[0] - eps2, torch.zeros_like(b[0])], 1)
-    for ti, bi in segment_pairs(owner, lo, lengths):
+    for ti, bi in segment_pairs(owner, lo, lengths, _CHUNK):
         pa, pb = rows_a.index_select(0, ti), rows_b.index_select(0, bi)
         diffs = pb - pa  # (2 r_b - r_a, u_b - u_a, z_b - z_a, r_a^2 + r_b^2 - eps^2, row start)
         du, dz, num, base = diffs.unbind(1)[1:]

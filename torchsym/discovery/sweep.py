@@ -374,24 +374,29 @@ def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):
     rows_a = torch.stack([a[0], a[1] / increment, a[2], -a[0] * a[0], -start], 1)
     rows_b = torch.stack([2 * b[0], b[1] / increment, b[2], b[0] * b[0] - eps2, torch.zeros_like(b[0])], 1)
     for ti, bi in segment_pairs(owner, lo, lengths, _CHUNK):
+        # in place wherever a value is not needed again: each fresh tensor of a chunk's size costs
+        # more than the arithmetic on it
         pa, pb = rows_a.index_select(0, ti), rows_b.index_select(0, bi)
-        diffs = pb - pa  # (2 r_b - r_a, u_b - u_a, z_b - z_a, r_a^2 + r_b^2 - eps^2, row start)
+        scratch = pa[:, 0] * pb[:, 0]  # 2 r_a r_b
+        diffs = pb.sub_(pa)  # (2 r_b - r_a, u_b - u_a, z_b - z_a, r_a^2 + r_b^2 - eps^2, row start)
         du, dz, num, base = diffs.unbind(1)[1:]
         # cos(alpha) = (r1^2 + r2^2 + dz^2 - eps^2) / (2 r1 r2); a radius of 0 gives +-inf (no arc /
         # the whole circle) or 0 / 0 (exactly eps away at every angle: the whole circle)
-        cos_a = torch.nan_to_num(num.addcmul(dz, dz) / (pa[:, 0] * pb[:, 0]), nan=-2.0, posinf=2.0, neginf=-2.0)
+        cos_a = torch.addcmul(num, dz, dz).div_(scratch).nan_to_num_(nan=-2.0, posinf=2.0, neginf=-2.0)
+        whole = cos_a <= -1
         # half-width in grid steps; negative for a pair with no arc (cos > 1), which then ends
         # with an empty range below (torch.where is several times slower than arithmetic here)
-        half = torch.acos(cos_a.clamp(-1.0, 1.0)) / increment - (cos_a - 1).clamp_min(0)
+        beyond = torch.sub(cos_a, 1, out=scratch).clamp_min_(0)
+        half = cos_a.clamp_(-1.0, 1.0).acos_().div_(increment).sub_(beyond)
         # branch-free: each pair adds one range [k0, k1) of slots on a doubled circle (folded
         # below: slots 0..count-1 hold the grid angles, slots count+j the angles 2 pi + j * increment;
         # an angle covered twice is still one hit)
-        arc_lo = torch.remainder(du - half, period)
-        arc_hi = arc_lo + 2 * half
-        k0 = torch.ceil(arc_lo).clamp_max(count)
-        k1 = torch.floor(arc_hi + (arc_hi >= period) * (count - period)) + 1
+        k0 = torch.sub(du, half, out=scratch).remainder_(period)  # the arc's start
+        k1 = half.mul_(2).add_(k0)  # its end
+        k1.add_(k1 >= period, alpha=count - period).floor_().add_(1)
+        k0.ceil_().clamp_max_(count)
         # at least [k0, k0): nothing; the whole circle (cos <= -1) at least [k0, k0 + count)
-        k1 = torch.maximum(k1, torch.add(k0, (cos_a <= -1).to(k0.dtype), alpha=count)).clamp_max_(2 * count)
+        torch.maximum(k1, torch.add(k0, whole, alpha=count), out=k1).clamp_max_(2 * count)
         # +1 at k0, -1 at k1 in the test's row
         if exact:  # int32 indices: less traffic than int64
             k0, k1 = k0.add_(base).to(torch.int32), k1.add_(base).to(torch.int32)

@@ -407,6 +407,41 @@ def test_continuous_group_contains_rotations_about_its_axis_only():
     assert not g.contains(rot3([0, 0, 1], 0.77)[0])
 
 
+@pytest.mark.parametrize("which", [c[0] for c in CONTINUOUS_3D] + ["SO2", "O2"])
+def test_contains_of_one_matrix_agrees_with_the_batched_test(which):
+    # contains() of a continuous group answers one matrix in plain floats, the batch on tensors:
+    # the same answers on elements, elements moved by less and by more than atol, and strangers
+    if which in ("SO2", "O2"):
+        g = Group.so2() if which == "SO2" else Group.o2()
+    else:
+        g = Group.continuous(axis=[1.0, 2.0, 2.0], extra=_tilted(CONTINUOUS_3D, which))
+    gen = torch.Generator().manual_seed(7)
+    d = g.dim
+    members = g.discretize(7).elements
+    strangers = torch.linalg.qr(torch.randn(20, d, d, generator=gen, dtype=F64))[0]
+    every_coset = (Group.o2() if d == 2 else
+                   Group.continuous(axis=[1.0, 2.0, 2.0], extra=_tilted(CONTINUOUS_3D, "Dinfh"))).discretize(5)
+    strangers = torch.cat([strangers, every_coset.elements])
+    nudged = [members + s * torch.randn(members.shape, generator=gen, dtype=F64) for s in (2e-5, 3e-3)]
+    mats = torch.cat([members, *nudged, strangers])
+    batch = g._contains_all(mats, 1e-3)
+    one = torch.tensor([g.contains(m, atol=1e-3) for m in mats])
+    assert torch.equal(one, batch)
+    assert bool(one[: members.shape[0]].all()) and not bool(one.all())
+
+
+def _tilted(table, which):
+    """The extra elements of ``which`` for the axis (1, 2, 2) / 3 instead of z."""
+    extra = dict((c[0], c[1]) for c in table)[which]
+    if extra is None:
+        return None
+    u = torch.tensor([1.0, 2.0, 2.0], dtype=F64) / 3
+    z = torch.tensor(Z, dtype=F64)
+    axis = torch.linalg.cross(z, u)
+    q = rot3((axis / axis.norm()).tolist(), math.acos(float(z @ u)))[0]  # takes z to u
+    return [q @ torch.as_tensor(e, dtype=F64) @ q.T for e in extra]
+
+
 def test_continuous_rejects_an_extra_that_moves_the_axis():
     with pytest.raises(ValueError, match=r"extra\[0\] does not map the axis"):
         Group.continuous(axis=Z, extra=[rot3([1, 0, 0], math.pi / 2)[0]])

@@ -377,6 +377,32 @@ def _frame(u: torch.Tensor) -> torch.Tensor:
     return v / v.norm()
 
 
+def _in_continuous(m: list, reps: list, axis: list | None, atol: float) -> bool:
+    """:meth:`Group._contains_all` of a continuous group for one matrix, on nested lists: ``m``
+    orthogonal and ``m h^T`` a rotation about ``axis`` (any rotation in 2-D) for a coset
+    representative ``h``."""
+    d = len(m)
+    cols = list(zip(*m))
+    if any(abs(sum(a * b for a, b in zip(cols[i], cols[j])) - (i == j)) > atol for i in range(d) for j in range(d)):
+        return False
+    for h in reps:
+        r = [[sum(a * b for a, b in zip(row, hrow)) for hrow in h] for row in m]  # m @ h.T
+        if _det(r) <= 0:
+            continue
+        if axis is None:
+            return True
+        if max(abs(sum(a * b for a, b in zip(row, axis)) - u) for row, u in zip(r, axis)) <= atol:
+            return True
+    return False
+
+
+def _det(r: list) -> float:
+    if len(r) == 2:
+        return r[0][0] * r[1][1] - r[0][1] * r[1][0]
+    return (r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1]) - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
+            + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]))
+
+
 def _as_axis(axis, name: str = "axis") -> torch.Tensor:
     if axis is None:
         return torch.tensor([0.0, 0.0, 1.0], dtype=_DTYPE)
@@ -772,7 +798,18 @@ class Group:
     def contains(self, matrix, atol: float = 1e-4) -> bool:
         """Whether ``matrix`` is an element, up to ``atol`` (max absolute entry difference)."""
         atol = _check_atol(atol)
-        return bool(self._contains_all(self._as_query(matrix)[None], atol)[0])
+        m = self._as_query(matrix)
+        if not self.is_finite:  # one small matrix: plain floats cost a tenth of a dozen tensor ops
+            return _in_continuous(m.to(_DTYPE).tolist(), self._reps_rows(), self._axis_row(), atol)
+        return bool(self._contains_all(m[None], atol)[0])
+
+    def _reps_rows(self) -> list:
+        if "reps_rows" not in self._cache:
+            self._cache["reps_rows"] = self._reps.tolist()
+        return self._cache["reps_rows"]
+
+    def _axis_row(self) -> list | None:
+        return None if self._axis is None else self._axis.tolist()
 
     def _contains_all(self, matrices: torch.Tensor, atol: float) -> torch.Tensor:
         """:meth:`contains` for a ``(K, d, d)`` batch at once, ``(K,)`` bool (internal: no checks)."""

@@ -7,7 +7,7 @@ import torch
 
 import torchsym.discovery.grid as grid_module
 from torchsym.discovery.grid import HIT, MAYBE, MISS, BallGrid, RadiusGrid
-from torchsym.discovery.membership import scaled_nn_distance, sort_keys
+from torchsym.discovery.membership import scaled_nn_distance, segment_pairs, sort_keys
 from torchsym.discovery.nearest import ScaledNearest
 
 
@@ -150,3 +150,42 @@ def test_sort_keys_is_a_sort():
     assert torch.equal(values, torch.sort(keys).values)
     assert torch.equal(keys[order], values)
     assert torch.equal(torch.sort(order).values, torch.arange(3000))
+
+
+@pytest.mark.parametrize("budget", [1 << 22, 50], ids=["one-chunk", "many-chunks"])
+def test_segment_pairs_from_scratch_equal_the_fresh_ones(budget):
+    g = torch.Generator().manual_seed(6)
+    lengths = torch.randint(0, 6, (400,), generator=g)
+    lengths[:3] = 0  # empty segments at the start, inside and at the end
+    lengths[200:205] = 0
+    lengths[-4:] = 0
+    lo = torch.randint(0, 1000, (400,), generator=g)
+    owner = torch.randint(0, 90, (400,), generator=g)
+    fresh = [(q.clone(), b.clone()) for q, b in segment_pairs(owner, lo, lengths, budget)]
+    reused = [(q.clone(), b.clone()) for q, b in segment_pairs(owner, lo, lengths, budget, reuse=True)]
+    assert len(fresh) == len(reused) == (1 if budget > 1000 else len(fresh))
+    assert len(fresh) > (0 if budget > 1000 else 10)
+    for (q1, b1), (q2, b2) in zip(fresh, reused):
+        assert torch.equal(q1, q2) and torch.equal(b1, b2)
+    brute = torch.cat([torch.stack([torch.full((int(n),), int(o)), torch.arange(int(s), int(s + n))])
+                       for o, s, n in zip(owner, lo, lengths)], 1)
+    assert torch.equal(torch.cat([torch.stack(p) for p in reused], 1), brute)
+
+
+def test_scratch_buffers_are_reused_per_thread_and_large_ones_are_not_kept():
+    import threading
+
+    from torchsym.discovery import scratch
+
+    a = scratch.scratch("test buffer", 1000, torch.float32, "cpu")
+    b = scratch.scratch("test buffer", 800, torch.float32, "cpu")
+    assert b.data_ptr() == a.data_ptr()  # the same memory, asked again
+    other = []
+    t = threading.Thread(target=lambda: other.append(scratch.scratch("test buffer", 1000, torch.float32, "cpu")))
+    t.start()
+    t.join()
+    assert other[0].data_ptr() != a.data_ptr()  # another thread's own
+    big = scratch.scratch("test big", scratch.KEEP_BYTES // 4 + 1, torch.float32, "cpu")
+    assert big.numel() == scratch.KEEP_BYTES // 4 + 1 and ("test big", torch.float32) not in scratch._kept()
+    assert torch.equal(scratch.ones(5, torch.int32, "cpu"), torch.ones(5, dtype=torch.int32))
+    assert torch.equal(scratch.arange(70, "cpu"), torch.arange(70))

@@ -24,6 +24,7 @@ import math
 import torch
 
 from .membership import radius_levels, scaled_nn_distance, segment_pairs, slice_starts, sort_keys
+from .scratch import scratch
 
 __all__ = ["BallGrid", "Columns", "RadiusGrid", "MISS", "MAYBE", "HIT"]
 
@@ -149,7 +150,9 @@ class BallGrid:
         k, d = mats.shape[-3], self.dim
         # w[..., j, i k + m] = mats[..., m, i, j]
         w = mats.to(dtype).movedim(-3, -1).transpose(-3, -2).reshape(*mats.shape[:-3], d, d * k) * self._scale
-        prod = torch.matmul(points.to(dtype), w)
+        pts = points.to(dtype)
+        out = scratch("images", pts.shape[:-1].numel() * d * k, dtype, pts.device)
+        prod = torch.matmul(pts, w, out=out.view(*pts.shape[:-1], d * k))
         return self._states(prod.view(*points.shape[:-1], d, k).unbind(-2))
 
     def _states(self, scaled) -> torch.Tensor:
@@ -157,8 +160,12 @@ class BallGrid:
         cell = None
         for c, (shift, top, stride) in zip(scaled, self._axes):
             c = c.add_(shift).floor_().clamp_(0, top)
-            cell = c * stride if cell is None else cell.add_(c, alpha=stride)  # exact: < 2^24 cells
-        return self.state.index_select(0, cell.long().reshape(-1)).reshape(cell.shape)
+            if cell is None:  # exact: < 2^24 cells
+                cell = torch.mul(c, stride, out=scratch("cells", c.numel(), c.dtype, c.device).view(c.shape))
+            else:
+                cell.add_(c, alpha=stride)
+        index = scratch("cell index", cell.numel(), torch.long, cell.device).copy_(cell.reshape(-1))
+        return self.state.index_select(0, index).reshape(cell.shape)
 
     def hits(self, queries: torch.Tensor) -> torch.Tensor:
         """``(..., d) -> (...)`` bool: some buffer point within epsilon of the query."""
@@ -176,7 +183,7 @@ class BallGrid:
         (valid for any query)."""
         found = torch.zeros(q.shape[0], dtype=torch.int32, device=q.device)
         planes = q.T.contiguous()
-        for qi, bi in self.columns.pairs(q):
+        for qi, bi in self.columns.pairs(q, reuse=True):
             limit = self.eps**2 if self.sorted_sq_radius is None else self.sorted_sq_radius.index_select(0, bi)
             found.index_add_(0, qi, (self.columns.sq_distance(planes, qi, bi) <= limit).to(torch.int32))
         return found > 0
@@ -239,9 +246,10 @@ class Columns:
             out = diff * diff if out is None else out.addcmul_(diff, diff)
         return out
 
-    def pairs(self, q: torch.Tensor):
+    def pairs(self, q: torch.Tensor, reuse: bool = False):
         """Yield ``(query index, sorted-buffer index)`` chunks covering every buffer point within
-        ``reach`` of each query (and some a little beyond)."""
+        ``reach`` of each query (and some a little beyond); ``reuse``: as
+        :func:`~.membership.segment_pairs`'s."""
         d, reach, side = self.dim, self.reach, self.side
         lat = q[:, : d - 1]
         # (M, C, d-1): the C = (2 split + 1)^(d-1) neighbouring columns of each query
@@ -269,7 +277,7 @@ class Columns:
             hi = torch.searchsorted(self.keys, (base + z_max.clamp(0, self.z_span)).reshape(-1), side="right")
         lengths = (hi - lo) * valid.reshape(-1)
         owner = torch.arange(q.shape[0], device=q.device).repeat_interleave(cols.shape[1])
-        yield from segment_pairs(owner, lo, lengths)
+        yield from segment_pairs(owner, lo, lengths, reuse=reuse)
 
 
 @functools.lru_cache(maxsize=16)

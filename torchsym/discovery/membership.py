@@ -12,6 +12,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from .scratch import arange, ones, scratch
+
 __all__ = ["scaled_nn_distance", "nearest_scan", "knn_distance", "radius_levels", "segment_pairs", "slice_starts",
            "sort_keys", "sort_small"]
 
@@ -77,22 +79,41 @@ def radius_levels(radius: torch.Tensor) -> list[torch.Tensor]:
     return [(level == v).nonzero().flatten() for v in torch.unique(level).tolist()]
 
 
-def segment_pairs(owner: torch.Tensor, lo: torch.Tensor, lengths: torch.Tensor, budget: int = _PAIR_BUDGET):
+def segment_pairs(owner: torch.Tensor, lo: torch.Tensor, lengths: torch.Tensor, budget: int = _PAIR_BUDGET,
+                  reuse: bool = False):
     """Expand segments ``(owner[s], lo[s] : lo[s] + lengths[s])`` into ``(owner index, index)``
-    pairs, yielded in chunks of at most ``budget`` pairs (a longer single segment is one chunk)."""
-    cum = torch.cumsum(lengths, 0).cpu()
+    pairs, yielded in chunks of at most ``budget`` pairs (a longer single segment is one chunk).
+
+    ``reuse=True`` yields :mod:`~.scratch` tensors, overwritten by the next chunk: for callers
+    that are done with a chunk before they ask for the next (no fresh tensors, no page faults).
+    """
+    cum = torch.cumsum(lengths, 0)
+    cum_cpu = cum.cpu()
     start, n = 0, lengths.shape[0]
     while start < n:
-        done = int(cum[start - 1]) if start > 0 else 0
-        stop = int(torch.searchsorted(cum, torch.tensor(done + budget, dtype=cum.dtype), side="right"))
+        done = int(cum_cpu[start - 1]) if start > 0 else 0
+        stop = int(torch.searchsorted(cum_cpu, torch.tensor(done + budget, dtype=cum_cpu.dtype), side="right"))
         stop = min(max(stop, start + 1), n)
-        ln = lengths[start:stop]
-        total = int(ln.sum())
-        if total:  # output_size given: repeat_interleave is ~2.5x slower here when it must find it
-            yield (owner[start:stop].repeat_interleave(ln, output_size=total),
-                   torch.repeat_interleave(lo[start:stop] - (torch.cumsum(ln, 0) - ln), ln, output_size=total)
-                   + torch.arange(total, device=lo.device))
+        total = int(cum_cpu[stop - 1]) - done
+        if total:
+            yield _expand(owner[start:stop], lo[start:stop], lengths[start:stop], cum[start:stop] - done, total, reuse)
         start = stop
+
+
+def _expand(owner, lo, ln, ends, total, reuse):
+    """One chunk of :func:`segment_pairs` (``ends``: the segments' cumulative lengths in it)."""
+    if not reuse:  # output_size given: repeat_interleave is ~2.5x slower here when it must find it
+        return (owner.repeat_interleave(ln, output_size=total),
+                torch.repeat_interleave(lo - (ends - ln), ln, output_size=total) + torch.arange(total, device=lo.device))
+    # each pair's segment = how many segments end at or before it: marks at the ends, summed
+    device = lo.device
+    marks = scratch("segment marks", total + 1, torch.long, device).zero_()
+    marks.index_add_(0, ends[:-1], ones(ends.shape[0] - 1, torch.long, device))
+    seg = torch.cumsum(marks[:total], 0, out=scratch("segment of pair", total, torch.long, device))
+    first = lo - (ends - ln)  # the pairs' index, less their place in the chunk
+    qi = torch.index_select(owner, 0, seg, out=scratch("pair owner", total, torch.long, device))
+    bi = torch.index_select(first, 0, seg, out=scratch("pair index", total, torch.long, device))
+    return qi, bi.add_(arange(total, device))
 
 
 def sort_keys(keys: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

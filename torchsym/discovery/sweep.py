@@ -37,6 +37,7 @@ import math
 import torch
 
 from .membership import radius_levels, segment_pairs, slice_starts, sort_keys, sort_small
+from .scratch import ones, scratch
 
 __all__ = ["sweep_hits", "sweep_axes", "angle_grid"]
 
@@ -373,36 +374,42 @@ def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):
     start = torch.arange(n_tests, device=device, dtype=a.dtype) * (width if exact else 0)
     rows_a = torch.stack([a[0], a[1] / increment, a[2], -a[0] * a[0], -start], 1)
     rows_b = torch.stack([2 * b[0], b[1] / increment, b[2], b[0] * b[0] - eps2, torch.zeros_like(b[0])], 1)
-    for ti, bi in segment_pairs(owner, lo, lengths, _CHUNK):
-        # in place wherever a value is not needed again: each fresh tensor of a chunk's size costs
-        # more than the arithmetic on it
-        pa, pb = rows_a.index_select(0, ti), rows_b.index_select(0, bi)
-        scratch = pa[:, 0] * pb[:, 0]  # 2 r_a r_b
+    for ti, bi in segment_pairs(owner, lo, lengths, _CHUNK, reuse=True):
+        # in place or into reused scratch tensors: each fresh tensor of a chunk's size costs
+        # more than the arithmetic on it (see scratch.py)
+        m, f = ti.numel(), a.dtype
+        pa = torch.index_select(rows_a, 0, ti, out=scratch("pa", 5 * m, f, device).view(m, 5))
+        pb = torch.index_select(rows_b, 0, bi, out=scratch("pb", 5 * m, f, device).view(m, 5))
+        work = torch.mul(pa[:, 0], pb[:, 0], out=scratch("work", m, f, device))  # 2 r_a r_b
         diffs = pb.sub_(pa)  # (2 r_b - r_a, u_b - u_a, z_b - z_a, r_a^2 + r_b^2 - eps^2, row start)
         du, dz, num, base = diffs.unbind(1)[1:]
         # cos(alpha) = (r1^2 + r2^2 + dz^2 - eps^2) / (2 r1 r2); a radius of 0 gives +-inf (no arc /
         # the whole circle) or 0 / 0 (exactly eps away at every angle: the whole circle)
-        cos_a = torch.addcmul(num, dz, dz).div_(scratch).nan_to_num_(nan=-2.0, posinf=2.0, neginf=-2.0)
-        whole = cos_a <= -1
+        cos_a = torch.addcmul(num, dz, dz, out=scratch("cos", m, f, device)).div_(work)
+        cos_a.nan_to_num_(nan=-2.0, posinf=2.0, neginf=-2.0)
+        whole = torch.le(cos_a, -1, out=scratch("whole", m, torch.bool, device))
         # half-width in grid steps; negative for a pair with no arc (cos > 1), which then ends
         # with an empty range below (torch.where is several times slower than arithmetic here)
-        beyond = torch.sub(cos_a, 1, out=scratch).clamp_min_(0)
+        beyond = torch.sub(cos_a, 1, out=work).clamp_min_(0)
         half = cos_a.clamp_(-1.0, 1.0).acos_().div_(increment).sub_(beyond)
         # branch-free: each pair adds one range [k0, k1) of slots on a doubled circle (folded
         # below: slots 0..count-1 hold the grid angles, slots count+j the angles 2 pi + j * increment;
         # an angle covered twice is still one hit)
-        k0 = torch.sub(du, half, out=scratch).remainder_(period)  # the arc's start
+        k0 = torch.sub(du, half, out=work).remainder_(period)  # the arc's start
         k1 = half.mul_(2).add_(k0)  # its end
-        k1.add_(k1 >= period, alpha=count - period).floor_().add_(1)
+        k1.add_(torch.ge(k1, period, out=scratch("wrap", m, torch.bool, device)), alpha=count - period)
+        k1.floor_().add_(1)
         k0.ceil_().clamp_max_(count)
         # at least [k0, k0): nothing; the whole circle (cos <= -1) at least [k0, k0 + count)
-        torch.maximum(k1, torch.add(k0, whole, alpha=count), out=k1).clamp_max_(2 * count)
+        least = torch.add(k0, whole, alpha=count, out=scratch("least", m, f, device))
+        torch.maximum(k1, least, out=k1).clamp_max_(2 * count)
         # +1 at k0, -1 at k1 in the test's row
         if exact:  # int32 indices: less traffic than int64
-            k0, k1 = k0.add_(base).to(torch.int32), k1.add_(base).to(torch.int32)
+            k0 = scratch("k0", m, torch.int32, device).copy_(k0.add_(base))
+            k1 = scratch("k1", m, torch.int32, device).copy_(k1.add_(base))
         else:
             k0, k1 = k0.long().add_(ti, alpha=width), k1.long().add_(ti, alpha=width)
-        one = torch.ones(ti.numel(), dtype=torch.int32, device=device)
+        one = ones(m, torch.int32, device)
         diff.index_add_(0, k0, one)
         diff.index_add_(0, k1, one, alpha=-1)
     # in place, int32: torch promotes an int32 cumsum to int64 (~30x slower here), and a fresh output costs more

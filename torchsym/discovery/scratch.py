@@ -1,0 +1,67 @@
+"""Scratch tensors that the hot loops reuse from call to call (per thread), on the CPU.
+
+A fresh tensor of a megabyte or so costs a page fault per 4 KiB page on these machines (glibc
+hands large blocks back to the system when they are freed, and maps them again on the next
+request): the sweep's ~20 temporaries per chunk of pairs cost 1 300 faults, about 2 ms, in every
+paper-mode call on the benchmark buffer. Reusing the same buffers keeps their pages mapped.
+
+Rules for callers: a scratch tensor is valid until the next request under the same name in the
+same thread, so it must never be returned, stored, or requested twice under one name while in
+use. Buffers above :data:`KEEP_BYTES` are not kept (fresh tensors: at that size the faults are a
+small share of the work); on other devices (the CUDA caching allocator already reuses memory)
+every request is a fresh tensor.
+"""
+
+from __future__ import annotations
+
+import threading
+
+import torch
+
+__all__ = ["scratch", "ones", "arange", "KEEP_BYTES"]
+
+KEEP_BYTES = 8 << 20
+
+_local = threading.local()
+
+
+def _kept() -> dict:
+    if not hasattr(_local, "buffers"):
+        _local.buffers = {}
+    return _local.buffers
+
+
+def scratch(name: str, size: int, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+    """An uninitialised 1-D tensor of ``size`` elements, reused across calls (see the module
+    docstring for the rules)."""
+    device = torch.device(device)
+    itemsize = torch.empty(0, dtype=dtype).element_size()
+    if device.type != "cpu" or size * itemsize > KEEP_BYTES:
+        return torch.empty(size, dtype=dtype, device=device)
+    kept = _kept()
+    buf = kept.get((name, dtype))
+    if buf is None or buf.numel() < size:
+        buf = kept[(name, dtype)] = torch.empty(size, dtype=dtype)
+    return buf[:size]
+
+
+def ones(size: int, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+    """A tensor of ``size`` ones (read-only: shared between callers)."""
+    return _constant("ones", size, dtype, device, lambda n, dev: torch.ones(n, dtype=dtype, device=dev))
+
+
+def arange(size: int, device: torch.device) -> torch.Tensor:
+    """``torch.arange(size)`` (int64; read-only: shared between callers)."""
+    return _constant("arange", size, torch.long, device, lambda n, dev: torch.arange(n, device=dev))
+
+
+def _constant(name, size, dtype, device, make):
+    device = torch.device(device)
+    most = KEEP_BYTES // torch.empty(0, dtype=dtype).element_size()
+    if device.type != "cpu" or size > most:
+        return make(size, device)
+    kept = _kept()
+    buf = kept.get((name, dtype))
+    if buf is None or buf.numel() < size:  # grown by doubling: few rebuilds
+        buf = kept[(name, dtype)] = make(min(most, max(size, 2 * (0 if buf is None else buf.numel()))), device)
+    return buf[:size]

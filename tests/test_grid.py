@@ -9,6 +9,7 @@ import torchsym.discovery.grid as grid_module
 from torchsym.discovery.grid import HIT, MAYBE, MISS, BallGrid, RadiusGrid
 from torchsym.discovery.membership import scaled_nn_distance, segment_pairs, sort_keys
 from torchsym.discovery.nearest import ScaledNearest
+from torchsym.transforms import rotation_2d, rotation_3d
 
 
 def _cloud(d, kind, n=3000, seed=0):
@@ -128,16 +129,25 @@ def test_scaled_nearest_equals_a_full_scan(d, per_point, slabs, monkeypatch):
     assert bool((low.values > 1).any()) and bool((low.values < 1).any())
 
 
+@pytest.mark.parametrize("maps", ["random", "about-an-axis", "one"])
 @pytest.mark.parametrize("d", [2, 3])
-def test_the_images_of_many_maps_are_classified_as_the_points_themselves(d):
+def test_the_images_of_many_maps_are_classified_as_the_points_themselves(d, maps):
+    # random maps; rotations about a coordinate axis (3-D: a coordinate every map keeps, computed
+    # once per point); a single map
     buf = _cloud(d, "uniform")
     grid = BallGrid(buf, 0.1)
     g = torch.Generator().manual_seed(4)
     mats = torch.linalg.qr(torch.randn(40, d, d, generator=g, dtype=torch.float64))[0] * 1.5  # some images leave the grid
+    if maps == "about-an-axis":
+        angles = torch.rand(40, generator=g, dtype=torch.float64) * 6.3
+        mats = (rotation_2d(angles, dtype=torch.float64) if d == 2 else
+                rotation_3d(torch.tensor([0.0, 1.0, 0.0], dtype=torch.float64).expand(40, 3), angles)) * 1.2
+    elif maps == "one":
+        mats = mats[:1]
     points = _queries(buf)[::7]
     images = torch.einsum("kij,tj->tki", mats, points)
     state = grid.classify_images(mats, points)
-    assert state.shape == (points.shape[0], 40)
+    assert state.shape == (points.shape[0], mats.shape[0])
     assert torch.equal(state, grid.classify(images))
     assert torch.equal(grid.classify_planes(images.unbind(-1)), state)
     assert bool((state == MISS).any()) and bool((state == HIT).any())

@@ -148,23 +148,40 @@ class BallGrid:
         """
         dtype = self.buffer.dtype
         k, d = mats.shape[-3], self.dim
-        # w[..., j, i k + m] = mats[..., m, i, j]
-        w = mats.to(dtype).movedim(-3, -1).transpose(-3, -2).reshape(*mats.shape[:-3], d, d * k) * self._scale
+        m = mats.to(dtype)
         pts = points.to(dtype)
-        out = scratch("images", pts.shape[:-1].numel() * d * k, dtype, pts.device)
-        prod = torch.matmul(pts, w, out=out.view(*pts.shape[:-1], d * k))
-        return self._states(prod.view(*points.shape[:-1], d, k).unbind(-2))
+        if m.dim() == 3 and k > 1:
+            # coordinates that every map gives the same row (a rotation about a coordinate axis
+            # keeps that coordinate) are computed once per point, not once per image
+            same = (m == m[:1]).all(0).all(1).tolist()
+        else:
+            same = [False] * d
+        rows = [i for i in range(d) if not same[i]] or list(range(d))
+        # w[..., j, r k + n] = m[..., n, rows[r], j]
+        w = m[..., rows, :].movedim(-3, -1).transpose(-3, -2).reshape(*m.shape[:-3], d, len(rows) * k) * self._scale
+        out = scratch("images", pts.shape[:-1].numel() * len(rows) * k, dtype, pts.device)
+        prod = torch.matmul(pts, w, out=out.view(*pts.shape[:-1], len(rows) * k))
+        planes = dict(zip(rows, prod.view(*points.shape[:-1], len(rows), k).unbind(-2)))
+        for i in range(d):
+            if i not in planes:  # (T, 1): broadcast over the maps
+                planes[i] = (pts @ (m[0, i] * self._scale))[:, None]
+        return self._states([planes[i] for i in range(d)])
 
     def _states(self, scaled) -> torch.Tensor:
-        """States from coordinate planes already in cell units (each a temporary: changed in place)."""
+        """States from coordinate planes already in cell units (each a temporary: changed in place;
+        a plane of shape ``(T, 1)`` is broadcast against the others)."""
+        scaled = list(scaled)
+        # the full-size planes first: the cell index is built in the first one's shape
+        order = sorted(range(len(scaled)), key=lambda i: scaled[i].dim() > 1 and scaled[i].shape[-1] == 1)
         cell = None
-        for c, (shift, top, stride) in zip(scaled, self._axes):
-            c = c.add_(shift).floor_().clamp_(0, top)
+        for i in order:
+            shift, top, stride = self._axes[i]
+            c = scaled[i].add_(shift).floor_().clamp_(0, top)
             if cell is None:  # exact: < 2^24 cells
                 cell = torch.mul(c, stride, out=scratch("cells", c.numel(), c.dtype, c.device).view(c.shape))
             else:
                 cell.add_(c, alpha=stride)
-        index = scratch("cell index", cell.numel(), torch.long, cell.device).copy_(cell.reshape(-1))
+        index = scratch("cell index", cell.numel(), torch.int32, cell.device).copy_(cell.reshape(-1))
         return self.state.index_select(0, index).reshape(cell.shape)
 
     def hits(self, queries: torch.Tensor) -> torch.Tensor:

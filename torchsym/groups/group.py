@@ -396,6 +396,14 @@ def _in_continuous(m: list, reps: list, axis: list | None, atol: float) -> bool:
     return False
 
 
+def _dot(a, b) -> float:
+    return sum(x * y for x, y in zip(a, b))
+
+
+def _cross3(a, b) -> list:
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
 def _det(r: list) -> float:
     if len(r) == 2:
         return r[0][0] * r[1][1] - r[0][1] * r[1][0]
@@ -450,27 +458,32 @@ class Group:
 
     @classmethod
     def _continuous(cls, dim: int, axis: torch.Tensor | None, types: frozenset, ref) -> Group:
-        """``ref``: in 2-D the mirror line angle, in 3-D a unit vector perpendicular to ``axis``."""
+        """``ref``: in 2-D the mirror line angle, in 3-D a unit vector perpendicular to ``axis``
+        (a tensor or a list of floats)."""
+        if isinstance(ref, torch.Tensor):
+            ref = ref.tolist()
         g = object.__new__(cls)
         g._dim = dim
         g._elements = None
         g._axis = axis
         g._types = frozenset(types)
         reps = []
+        eye = [[float(i == j) for j in range(dim)] for i in range(dim)]
         for t in _TYPE_ORDER:
             if t not in g._types:
                 continue
             if t == (1, 1):
-                reps.append(torch.eye(dim, dtype=_DTYPE))
-            elif dim == 2:
-                reps.append(reflection_2d([ref], dtype=_DTYPE)[0])
-            elif t == (1, -1):
-                reps.append(rotation_3d(ref, [math.pi])[0])
-            elif t == (-1, 1):
-                reps.append(reflection_3d(torch.linalg.cross(axis, ref))[0])
-            else:
-                reps.append(reflection_3d(axis)[0])
-        g._reps = _clean(torch.stack(reps))
+                reps.append(eye)
+            elif dim == 2:  # the mirror line at angle ref
+                c, s = math.cos(2 * ref), math.sin(2 * ref)
+                reps.append([[c, s], [s, -c]])
+            elif t == (1, -1):  # the half-turn about ref: 2 ref ref^T - I
+                reps.append([[2 * a * b - e for b, e in zip(ref, row)] for a, row in zip(ref, eye)])
+            else:  # mirrors: across the plane of the axis and ref, or normal to the axis
+                n = _cross3(axis.tolist(), ref) if t == (-1, 1) else axis.tolist()
+                norm2 = _dot(n, n)
+                reps.append([[e - 2 * a * b / norm2 for b, e in zip(n, row)] for a, row in zip(n, eye)])
+        g._reps = _clean(torch.tensor(reps, dtype=_DTYPE))
         g._cache = {}
         return g
 
@@ -627,37 +640,40 @@ class Group:
         ext = _as_matrices([] if extra is None else extra, "extra", dim)
         _check_orthogonal(ext, "extra", atol)
         ext = _orthonormalise(ext)
+        # plain floats from here: a few 3 x 3 products per element cost less than tensor calls
+        uu = None if u is None else u.tolist()
         types = {(1, 1)}
         ref = None
-        for i, h in enumerate(ext):
-            det = 1 if float(torch.linalg.det(h)) > 0 else -1
+        for i, h in enumerate(ext.tolist()):
+            det = 1 if _det(h) > 0 else -1
             if dim == 2:
                 types.add((det, 1))
                 if det < 0 and ref is None:
-                    ref = describe_matrix(h)["angle"]
+                    ref = describe_matrix(ext[i])["angle"]
                 continue
-            hu = h @ u
-            s = 1 if float(hu @ u) > 0 else -1
-            if float((hu - s * u).abs().max()) > atol:
+            hu = [_dot(row, uu) for row in h]
+            s = 1 if _dot(hu, uu) > 0 else -1
+            if max(abs(x - s * y) for x, y in zip(hu, uu)) > atol:
                 raise ValueError(
-                    f"extra[{i}] does not map the axis {[round(x, 6) for x in u.tolist()]} to +-axis: "
-                    f"it maps it to {[round(x, 6) for x in hu.tolist()]}"
+                    f"extra[{i}] does not map the axis {[round(x, 6) for x in uu]} to +-axis: "
+                    f"it maps it to {[round(x, 6) for x in hu]}"
                 )
             types.add((det, s))
             if ref is None and (det, s) in ((1, -1), (-1, 1)):
-                a = describe_matrix(h if det > 0 else -h)["axis"]
-                a = torch.tensor(a, dtype=_DTYPE)
-                a = a - (a @ u) * u
-                if float(a.norm()) > 1e-9:
-                    a = a / a.norm()
-                    ref = a if det > 0 else torch.linalg.cross(a, u)
+                a = describe_matrix(ext[i] if det > 0 else -ext[i])["axis"]
+                along = _dot(a, uu)
+                a = [x - along * y for x, y in zip(a, uu)]
+                norm = math.sqrt(_dot(a, a))
+                if norm > 1e-9:
+                    a = [x / norm for x in a]
+                    ref = a if det > 0 else _cross3(a, uu)
         while True:
             closed = types | {(a[0] * b[0], a[1] * b[1]) for a in types for b in types}
             if closed == types:
                 break
             types = closed
         if ref is None:
-            ref = 0.0 if dim == 2 else _frame(u)
+            ref = 0.0 if dim == 2 else _frame(u).tolist()
         return cls._continuous(dim, u, frozenset(types), ref)
 
     # --------------------------------------------------------------- basic properties

@@ -14,7 +14,8 @@ the coordinate axes + 3 coordinate reflections = 558 candidates.
     too: 2 threads on the 2-core machine of BENCHMARKS.md).
 (c) torchsym paper mode, ``discover(points, method="paper", num_tests=500)``; its candidate-test
     stage alone is reported too.
-Speeds are medians of several runs, quoted as ratios measured in this process.
+Speeds are medians of several runs after untimed warm-up calls (both (b) and (c); the first
+call of (c) in the process is printed too), quoted as ratios measured in this process.
 """
 
 from __future__ import annotations
@@ -64,7 +65,10 @@ def kdtree_confidences(buffer, mats, num_tests, eps, rng, workers=1):
     return (dist <= eps).reshape(len(mats), num_tests).mean(axis=1)
 
 
-def timed(fn, repeats):
+def timed(fn, repeats, warmup=0):
+    """Median seconds of ``repeats`` calls after ``warmup`` untimed ones, and the last output."""
+    for _ in range(warmup):
+        fn()
     times, out = [], None
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -96,14 +100,14 @@ def main(argv=None):
         big_t = demo_points("dome", m, seed=1) * 0.5
         big = big_t.double().numpy()
         big_t = big_t.to(DEVICE)
-        tb, _ = timed(lambda: kdtree_confidences(big, mats, num_tests, eps, rng), 1 if m > 1e5 else 3)
+        tb, _ = timed(lambda: kdtree_confidences(big, mats, num_tests, eps, rng), 1 if m > 1e5 else 3, warmup=1)
         tc, r = timed(lambda: torchsym.discover(big_t, method="paper", num_tests=num_tests, epsilon=eps),
-                      1 if m > 1e5 else 3)
+                      1 if m > 1e5 else 3, warmup=1)
         print(f"buffer {m:>8} (radius 0.5): (b) cKDTree {tb:7.2f} s   (c) torchsym {tc:7.2f} s "
               f"(tests {r.timings['test']:.2f} s)  (b)/(c) {tb / tc:5.2f}x")
 
     buffer_t = (demo_points("dome", n, seed=0) * 0.5).to(DEVICE)
-    tcal, r = timed(lambda: torchsym.discover(buffer_t), 3 if args.quick else 5)
+    tcal, r = timed(lambda: torchsym.discover(buffer_t), 3 if args.quick else 5, warmup=1)
     stages = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in r.timings.items())
     print(f"calibrated mode on the 7500-point buffer (radius 0.5): {tcal:.2f} s ({stages}); group {r.group.name}")
     return 0
@@ -126,9 +130,9 @@ def compare(buffer_t, mats, eps, num_tests, rng, reps, subset):
     t_a = t_loop / subset * len(mats)
     print(f"(a) paper loop:   {t_a:8.2f} s  (extrapolated from {subset} candidates: {t_loop:.2f} s)")
 
-    t_b, conf_b = timed(lambda: kdtree_confidences(buffer, mats, num_tests, eps, rng), reps)
+    t_b, conf_b = timed(lambda: kdtree_confidences(buffer, mats, num_tests, eps, rng), reps, warmup=2)
     print(f"(b) cKDTree:      {t_b * 1e3:8.1f} ms  (scipy's default, one worker)")
-    t_b2, _ = timed(lambda: kdtree_confidences(buffer, mats, num_tests, eps, rng, workers=-1), reps)
+    t_b2, _ = timed(lambda: kdtree_confidences(buffer, mats, num_tests, eps, rng, workers=-1), reps, warmup=2)
     print(f"    cKDTree, workers=-1 (every core, as torch's threads): {t_b2 * 1e3:.1f} ms")
 
     stage = []
@@ -139,11 +143,15 @@ def compare(buffer_t, mats, eps, num_tests, rng, reps, subset):
         stage.append(r.timings["test"])
         return r
 
+    t_cold, _ = timed(run_c, 1)  # the first call in this process: caches and scratch buffers fill
+    run_c()
+    stage.clear()
     t_c, rep = timed(run_c, reps)
     t_ct = statistics.median(stage)
     conf_c = np.concatenate([f.confidence.numpy() for f in rep.families])
     print(f"(c) torchsym:     {t_c * 1e3:8.1f} ms total, {t_ct * 1e3:.1f} ms candidate tests "
-          f"(group assembly {rep.timings['group'] * 1e3:.1f} ms); group {rep.group.name}")
+          f"(group assembly {rep.timings['group'] * 1e3:.1f} ms); group {rep.group.name}; "
+          f"the process's first call {t_cold * 1e3:.1f} ms")
     diff = np.abs(conf_b - conf_c)
     se = np.sqrt(2 * np.clip(conf_b * (1 - conf_b), 1e-4, None) / num_tests)
     print(f"    confidences (b) vs (c): mean |diff| {diff.mean():.4f}, max {diff.max():.3f}, "

@@ -26,17 +26,20 @@ _local = threading.local()
 
 
 def _kept() -> dict:
-    if not hasattr(_local, "buffers"):
-        _local.buffers = {}
-    return _local.buffers
+    kept = getattr(_local, "buffers", None)
+    if kept is None:
+        kept = _local.buffers = {}
+    return kept
+
+
+def _on_cpu(device) -> bool:
+    return (device if isinstance(device, torch.device) else torch.device(device)).type == "cpu"
 
 
 def scratch(name: str, size: int, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
     """An uninitialised 1-D tensor of ``size`` elements, reused across calls (see the module
     docstring for the rules)."""
-    device = torch.device(device)
-    itemsize = torch.empty(0, dtype=dtype).element_size()
-    if device.type != "cpu" or size * itemsize > KEEP_BYTES:
+    if size * dtype.itemsize > KEEP_BYTES or not _on_cpu(device):
         return torch.empty(size, dtype=dtype, device=device)
     kept = _kept()
     buf = kept.get((name, dtype))
@@ -56,9 +59,8 @@ def arange(size: int, device: torch.device) -> torch.Tensor:
 
 
 def _constant(name, size, dtype, device, make):
-    device = torch.device(device)
-    most = KEEP_BYTES // torch.empty(0, dtype=dtype).element_size()
-    if device.type != "cpu" or size > most:
+    most = KEEP_BYTES // dtype.itemsize
+    if size > most or not _on_cpu(device):
         return make(size, device)
     kept = _kept()
     buf = kept.get((name, dtype))

@@ -30,7 +30,7 @@ def test_gradient_ascent_finds_the_quarter_turn():
         (grad,) = torch.autograd.grad(conf, angle)
         with torch.no_grad():
             angle += 0.002 * torch.sign(grad)
-    assert abs(float(angle) - math.pi / 2) < 0.01
+    assert abs(float(angle.detach()) - math.pi / 2) < 0.01
 
 
 def test_soft_confidence_ranks_true_symmetry_above_false_one():

@@ -29,6 +29,8 @@ __all__ = [
     "describe_matrix",
     "element_label",
     "perpendicular",
+    "vec_dot",
+    "vec_cross",
 ]
 
 
@@ -100,6 +102,17 @@ def perpendicular(u: torch.Tensor) -> torch.Tensor:
     helper[int(torch.argmin(u.abs()))] = 1.0
     v = torch.linalg.cross(u, helper)
     return v / v.norm()
+
+
+def vec_dot(a, b) -> float:
+    """The dot product of two vectors given as sequences of floats (plain Python: for the few
+    small vectors of group construction, a tensor call costs more than the arithmetic)."""
+    return sum(x * y for x, y in zip(a, b))
+
+
+def vec_cross(a, b) -> list[float]:
+    """The cross product of two 3-vectors given as sequences of floats (plain Python)."""
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 
 
 def _close_to(rows: list[list[float]], sign: float, atol: float) -> bool:

@@ -144,7 +144,8 @@ class BallGrid:
         images of each batch's points under its own maps.
 
         One matrix product gives every image's coordinates in cells (the cell scale folded into
-        it), laid out ``(..., T, d, K)`` so that each coordinate plane is read contiguously.
+        it), laid out ``(..., T, d, K)`` so that each coordinate plane is read contiguously; a
+        coordinate that all the maps compute alike is left out of it and computed once a point.
         """
         dtype = self.buffer.dtype
         k, d = mats.shape[-3], self.dim

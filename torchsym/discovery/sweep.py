@@ -26,8 +26,8 @@ azimuth windows per run of wanted angles in a buffer sorted by (z, r, azimuth) c
 radius where that prunes more pairs (:func:`_radius_levels`).
 
 Several axes are swept in one pass (:func:`sweep_axes`): each axis's cylindrical coordinates
-form their own block of cells, so no pair mixes two axes, and the few dozen tensor operations
-of a sweep run once for all of them (each costs ~5-50 us here whatever its size).
+form their own block of cells, so no pair mixes two axes, and the sweep's few hundred small
+tensor operations run once for all of them.
 """
 
 from __future__ import annotations
@@ -36,6 +36,7 @@ import math
 
 import torch
 
+from ..transforms import vec_cross
 from .membership import radius_levels, segment_pairs, slice_starts, sort_keys, sort_small
 from .scratch import ones, scratch
 
@@ -43,7 +44,7 @@ __all__ = ["sweep_hits", "sweep_axes", "angle_grid"]
 
 _CHUNK = 1 << 16  # pairs per chunk of the accumulation: its ~30 temporaries of a chunk's size stay
 # small enough to be reused (fresh large tensors page-fault here) and large enough for torch's
-# two threads (1.2x faster than one chunk on the dense benchmark buffer, 290 000 pairs)
+# two threads (1.16x faster than one chunk on the dense benchmark buffer, 290 000 pairs)
 _SLICES, _MIN_SLICES = 1024, 128  # azimuth slices per cell of the windowed sweep's slice table
 _DENSE = 100  # estimated points per eps-cell window above which eps / 2 cells pay (the estimate
 # runs 3-4x the pairs formed: 25 and 150 on the 7500-point half-balls of radius 0.5 and 0.25)
@@ -63,15 +64,11 @@ def _frames(axes: torch.Tensor) -> torch.Tensor:
         u = [x / norm for x in u]
         i = min(range(3), key=lambda j: abs(u[j]))
         helper = [1.0 if j == i else 0.0 for j in range(3)]
-        e1 = _cross(u, helper)
+        e1 = vec_cross(u, helper)
         n1 = math.sqrt(sum(x * x for x in e1))
         e1 = [x / n1 for x in e1]
-        rows.append([e1, _cross(u, e1), u])
+        rows.append([e1, vec_cross(u, e1), u])
     return torch.tensor(rows, dtype=axes.dtype, device=axes.device)
-
-
-def _cross(u, v):
-    return [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]]
 
 
 def _cylindrical(points: torch.Tensor, frames: torch.Tensor | None):

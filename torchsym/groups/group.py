@@ -50,6 +50,8 @@ from torchsym.transforms import (
     rotation_3d,
     rotoreflection_3d,
 )
+from torchsym.transforms import vec_cross as _cross
+from torchsym.transforms import vec_dot as _dot
 
 __all__ = ["ContinuousGroupError", "Group"]
 
@@ -383,25 +385,17 @@ def _in_continuous(m: list, reps: list, axis: list | None, atol: float) -> bool:
     representative ``h``."""
     d = len(m)
     cols = list(zip(*m))
-    if any(abs(sum(a * b for a, b in zip(cols[i], cols[j])) - (i == j)) > atol for i in range(d) for j in range(d)):
+    if any(abs(_dot(cols[i], cols[j]) - (i == j)) > atol for i in range(d) for j in range(d)):
         return False
     for h in reps:
-        r = [[sum(a * b for a, b in zip(row, hrow)) for hrow in h] for row in m]  # m @ h.T
+        r = [[_dot(row, hrow) for hrow in h] for row in m]  # m @ h.T
         if _det(r) <= 0:
             continue
         if axis is None:
             return True
-        if max(abs(sum(a * b for a, b in zip(row, axis)) - u) for row, u in zip(r, axis)) <= atol:
+        if max(abs(_dot(row, axis) - u) for row, u in zip(r, axis)) <= atol:
             return True
     return False
-
-
-def _dot(a, b) -> float:
-    return sum(x * y for x, y in zip(a, b))
-
-
-def _cross3(a, b) -> list:
-    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 
 
 def _det(r: list) -> float:
@@ -480,7 +474,7 @@ class Group:
             elif t == (1, -1):  # the half-turn about ref: 2 ref ref^T - I
                 reps.append([[2 * a * b - e for b, e in zip(ref, row)] for a, row in zip(ref, eye)])
             else:  # mirrors: across the plane of the axis and ref, or normal to the axis
-                n = _cross3(axis.tolist(), ref) if t == (-1, 1) else axis.tolist()
+                n = _cross(axis.tolist(), ref) if t == (-1, 1) else axis.tolist()
                 norm2 = _dot(n, n)
                 reps.append([[e - 2 * a * b / norm2 for b, e in zip(n, row)] for a, row in zip(n, eye)])
         g._reps = _clean(torch.tensor(reps, dtype=_DTYPE))
@@ -666,7 +660,7 @@ class Group:
                 norm = math.sqrt(_dot(a, a))
                 if norm > 1e-9:
                     a = [x / norm for x in a]
-                    ref = a if det > 0 else _cross3(a, uu)
+                    ref = a if det > 0 else _cross(a, uu)
         while True:
             closed = types | {(a[0] * b[0], a[1] * b[1]) for a in types for b in types}
             if closed == types:

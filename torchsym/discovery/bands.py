@@ -11,19 +11,22 @@ __all__ = ["circular_runs", "band_centres"]
 
 def circular_runs(mask: torch.Tensor) -> list[tuple[int, int]]:
     """Maximal runs of ``True`` on a circular mask, as ``(start, length)`` (start may wrap)."""
-    m = mask.bool().cpu()
-    n = m.shape[0]
-    if n == 0 or not bool(m.any()):
+    m = mask.bool().tolist()  # a few hundred entries: plain Python beats a dozen tensor calls
+    n = len(m)
+    if not any(m):
         return []
-    if bool(m.all()):
+    if all(m):
         return [(0, n)]
-    # rotate so that index 0 is False: no run wraps any more
-    shift = int((~m).nonzero()[0])
-    r = torch.roll(m, -shift).to(torch.int8)
-    edges = torch.diff(torch.cat([torch.zeros(1, dtype=torch.int8), r, torch.zeros(1, dtype=torch.int8)]))
-    starts = (edges == 1).nonzero().flatten()
-    ends = (edges == -1).nonzero().flatten()
-    return [((int(s) + shift) % n, int(e - s)) for s, e in zip(starts, ends)]
+    shift = m.index(False)  # start scanning at a False: no run wraps past the scan's end
+    runs, start = [], None
+    for j in range(1, n + 1):
+        i = (shift + j) % n
+        if m[i] and start is None:
+            start = i
+        elif not m[i] and start is not None:
+            runs.append((start, (i - start) % n))
+            start = None
+    return runs
 
 
 def close_gaps(mask: torch.Tensor, max_gap: int) -> torch.Tensor:

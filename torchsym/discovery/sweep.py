@@ -256,9 +256,8 @@ def _windowed_segments(a, b, eps_max, planar, need, increment, count, per_axis):
     tail = torch.cat([head[1:] - 1, head.new_tensor([new.numel() - 1])]) if head.numel() else head
     runs = run_t[head], k_lo[head].double() * increment, k_hi[tail].double() * increment
 
-    cell_b, win, owner, load, block = _windows(a, b, eps_max, planar, runs, 1)
-    if load > _DENSE * max(1, owner.numel()):
-        cell_b, win, owner, _, block = _windows(a, b, eps_max, planar, runs, 2)
+    cells = _windows(a, b, eps_max, planar, runs, 1, dense=_DENSE)
+    cell_b, win, owner, _, block = cells if cells is not None else _windows(a, b, eps_max, planar, runs, 2)
     cell, lo_ang, hi_ang = win
     k = b[0].shape[0]
     slices = min(_SLICES, 65535 // block)
@@ -288,11 +287,12 @@ def _windowed_segments(a, b, eps_max, planar, need, increment, count, per_axis):
     return order, lo, hi, owner
 
 
-def _windows(a, b, eps_max, planar, runs, split):
+def _windows(a, b, eps_max, planar, runs, split, dense=None):
     """The azimuth windows per (run, cell), cells of ``eps / split``: the buffer's cells ``(K,
     n)``, the windows' ``(cell, lo, hi)`` (ranges of ``phi + pi``), their tests, the expected
     number of pairs they hold (``load``) and the cells of one axis (``block``). Cells are
-    numbered within each axis's block."""
+    numbered within each axis's block. ``None`` (before the windows are built) where ``dense``
+    is given and the windows would hold more than ``dense`` points each on average."""
     (ra, pa, za), (rb, _, zb) = a, b
     run_t, run_lo, run_hi = runs
     device, two_pi = ra.device, 2 * math.pi
@@ -337,6 +337,8 @@ def _windows(a, b, eps_max, planar, runs, split):
     # picks the cell size)
     per_cell = torch.bincount(cell_b.reshape(-1).long(), minlength=block).double() / cell_b.shape[0]
     load = float((per_cell[seg_cell.long()] * length.clamp(0, two_pi)).sum()) / two_pi
+    if dense is not None and load > dense * max(1, seg_cell.numel()):
+        return None  # dense: the caller asks for finer cells (the windows are not built)
     first = torch.remainder(pa[seg_t].double() + lo_ang + math.pi, two_pi) - math.pi
     last = first + length
     every = length >= two_pi

@@ -199,3 +199,7 @@ def test_scratch_buffers_are_reused_per_thread_and_large_ones_are_not_kept():
     assert big.numel() == scratch.KEEP_BYTES // 4 + 1 and ("test big", torch.float32) not in scratch._kept()
     assert torch.equal(scratch.ones(5, torch.int32, "cpu"), torch.ones(5, dtype=torch.int32))
     assert torch.equal(scratch.arange(70, "cpu"), torch.arange(70))
+    assert scratch.held_bytes() >= 4000
+    scratch.release()
+    assert scratch.held_bytes() == 0
+    assert scratch.scratch("test buffer", 10, torch.float32, "cpu").data_ptr() != a.data_ptr()  # not the dropped one

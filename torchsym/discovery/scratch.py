@@ -9,7 +9,8 @@ Rules for callers: a scratch tensor is valid until the next request under the sa
 same thread, so it must never be returned, stored, or requested twice under one name while in
 use. Buffers above :data:`KEEP_BYTES` are not kept (fresh tensors: at that size the faults are a
 small share of the work); on other devices (the CUDA caching allocator already reuses memory)
-every request is a fresh tensor.
+every request is a fresh tensor. A thread that ran discovery holds some 10-25 MiB of them
+(:func:`held_bytes`); :func:`release` hands its own back.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import threading
 
 import torch
 
-__all__ = ["scratch", "ones", "arange", "KEEP_BYTES"]
+__all__ = ["scratch", "ones", "arange", "held_bytes", "release", "KEEP_BYTES"]
 
 KEEP_BYTES = 8 << 20
 
@@ -30,6 +31,16 @@ def _kept() -> dict:
     if kept is None:
         kept = _local.buffers = {}
     return kept
+
+
+def held_bytes() -> int:
+    """Bytes of scratch tensors this thread holds."""
+    return sum(b.numel() * b.element_size() for b in _kept().values())
+
+
+def release() -> None:
+    """Drop this thread's scratch tensors (the next discovery call allocates them again)."""
+    _kept().clear()
 
 
 def _on_cpu(device) -> bool:

@@ -164,8 +164,8 @@ class BallGrid:
         prod = torch.matmul(pts, w, out=out.view(*pts.shape[:-1], len(rows) * k))
         planes = dict(zip(rows, prod.view(*points.shape[:-1], len(rows), k).unbind(-2)))
         for i in range(d):
-            if i not in planes:  # (T, 1): broadcast over the maps
-                planes[i] = (pts @ (m[0, i] * self._scale))[:, None]
+            if i not in planes:  # (..., T, 1): broadcast over the maps
+                planes[i] = (pts @ (m[0, i] * self._scale))[..., None]
         return self._states([planes[i] for i in range(d)])
 
     def _states(self, scaled) -> torch.Tensor:

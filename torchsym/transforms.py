@@ -31,6 +31,7 @@ __all__ = [
     "perpendicular",
     "vec_dot",
     "vec_cross",
+    "mat_det",
 ]
 
 
@@ -115,6 +116,15 @@ def vec_cross(a, b) -> list[float]:
     return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 
 
+def mat_det(rows) -> float:
+    """The determinant of a 2 x 2 or 3 x 3 matrix given as nested sequences of floats (plain Python)."""
+    if len(rows) == 2:
+        (a, b), (c, e) = rows
+        return a * e - b * c
+    (a, b, c), (p, q, r), (x, y, z) = rows
+    return a * (q * z - r * y) - b * (p * z - r * x) + c * (p * y - q * x)
+
+
 def _close_to(rows: list[list[float]], sign: float, atol: float) -> bool:
     """``torch.allclose(m, sign * I, atol=atol)`` on nested lists (its rtol 1e-5 included)."""
     return all(abs(x - (sign if i == j else 0.0)) <= atol + (1e-5 if i == j else 0.0)
@@ -134,12 +144,7 @@ def describe_matrix(m: torch.Tensor, atol: float = 1e-6) -> dict:
     # plain Python floats: a dozen tiny tensor ops cost ~70 us here, and groups describe every element
     rows = torch.as_tensor(m, dtype=torch.float64).cpu().tolist()
     d = len(rows)
-    if d == 2:
-        (a, b), (c, e) = rows
-        det = a * e - b * c
-    else:
-        (a, b, c), (p, q, r), (x, y, z) = rows
-        det = a * (q * z - r * y) - b * (p * z - r * x) + c * (p * y - q * x)
+    det = mat_det(rows)
     if _close_to(rows, 1.0, atol):
         return {"kind": "identity", "axis": None, "angle": 0.0}
     if d == 2:
@@ -155,16 +160,16 @@ def describe_matrix(m: torch.Tensor, atol: float = 1e-6) -> dict:
     proper = [[s * v for v in row] for row in rows]  # -m is a rotation by (angle + pi) about the same axis
     skew = [proper[2][1] - proper[1][2], proper[0][2] - proper[2][0], proper[1][0] - proper[0][1]]
     cos_a = max(-1.0, min(1.0, (proper[0][0] + proper[1][1] + proper[2][2] - 1) / 2))
-    norm = math.sqrt(sum(v * v for v in skew))
+    norm = math.sqrt(vec_dot(skew, skew))
     if norm > 1e-6:
         axis = [v / norm for v in skew]
     else:  # angle 0 or pi: axis from the symmetric part
         diag = [(proper[i][i] + 1) / 2 for i in range(3)]
         k = diag.index(max(diag))
         row = [(proper[k][j] + (1.0 if j == k else 0.0)) / 2 for j in range(3)]
-        length = math.sqrt(sum(v * v for v in row))
+        length = math.sqrt(vec_dot(row, row))
         axis = [v / length for v in row]
-    sin_a = sum(u * v for u, v in zip(skew, axis)) / 2
+    sin_a = vec_dot(skew, axis) / 2
     ang = math.atan2(sin_a, cos_a)
     # sign-normalise the axis: its first clearly non-zero component positive
     lead = next((v for v in axis if abs(v) > 1e-6), 1.0)

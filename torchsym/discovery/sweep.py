@@ -36,7 +36,7 @@ import math
 
 import torch
 
-from ..transforms import vec_cross
+from ..transforms import vec_cross, vec_dot
 from .membership import radius_levels, segment_pairs, slice_starts, sort_keys, sort_small
 from .scratch import ones, scratch
 
@@ -60,12 +60,12 @@ def _frames(axes: torch.Tensor) -> torch.Tensor:
     tensor operations per axis cost more than the arithmetic)."""
     rows = []
     for u in axes.tolist():
-        norm = math.sqrt(sum(x * x for x in u))
+        norm = math.sqrt(vec_dot(u, u))
         u = [x / norm for x in u]
         i = min(range(3), key=lambda j: abs(u[j]))
         helper = [1.0 if j == i else 0.0 for j in range(3)]
         e1 = vec_cross(u, helper)
-        n1 = math.sqrt(sum(x * x for x in e1))
+        n1 = math.sqrt(vec_dot(e1, e1))
         e1 = [x / n1 for x in e1]
         rows.append([e1, vec_cross(u, e1), u])
     return torch.tensor(rows, dtype=axes.dtype, device=axes.device)
@@ -257,7 +257,7 @@ def _windowed_segments(a, b, eps_max, planar, need, increment, count, per_axis):
     runs = run_t[head], k_lo[head].double() * increment, k_hi[tail].double() * increment
 
     cells = _windows(a, b, eps_max, planar, runs, 1, dense=_DENSE)
-    cell_b, win, owner, _, block = cells if cells is not None else _windows(a, b, eps_max, planar, runs, 2)
+    cell_b, win, owner, block = cells if cells is not None else _windows(a, b, eps_max, planar, runs, 2)
     cell, lo_ang, hi_ang = win
     k = b[0].shape[0]
     slices = min(_SLICES, 65535 // block)
@@ -289,10 +289,10 @@ def _windowed_segments(a, b, eps_max, planar, need, increment, count, per_axis):
 
 def _windows(a, b, eps_max, planar, runs, split, dense=None):
     """The azimuth windows per (run, cell), cells of ``eps / split``: the buffer's cells ``(K,
-    n)``, the windows' ``(cell, lo, hi)`` (ranges of ``phi + pi``), their tests, the expected
-    number of pairs they hold (``load``) and the cells of one axis (``block``). Cells are
-    numbered within each axis's block. ``None`` (before the windows are built) where ``dense``
-    is given and the windows would hold more than ``dense`` points each on average."""
+    n)``, the windows' ``(cell, lo, hi)`` (ranges of ``phi + pi``), their tests and the cells of
+    one axis (``block``); cells are numbered within each axis's block. ``None`` (before the
+    windows are built) where ``dense`` is given and the windows would hold more than ``dense``
+    points each on average."""
     (ra, pa, za), (rb, _, zb) = a, b
     run_t, run_lo, run_hi = runs
     device, two_pi = ra.device, 2 * math.pi
@@ -333,12 +333,13 @@ def _windows(a, b, eps_max, planar, runs, split, dense=None):
     lo_ang = run_lo[seg_run] - seg_arc
     length = run_hi[seg_run] - run_lo[seg_run] + 2 * seg_arc
     seg_cell = cell.reshape(-1)[flat]
-    # the load, as if every axis's points were spread like all of them (an estimate: it only
-    # picks the cell size)
-    per_cell = torch.bincount(cell_b.reshape(-1).long(), minlength=block).double() / cell_b.shape[0]
-    load = float((per_cell[seg_cell.long()] * length.clamp(0, two_pi)).sum()) / two_pi
-    if dense is not None and load > dense * max(1, seg_cell.numel()):
-        return None  # dense: the caller asks for finer cells (the windows are not built)
+    if dense is not None:
+        # the expected points in the windows, as if every axis's points were spread like all of
+        # them (an estimate: it only picks the cell size)
+        per_cell = torch.bincount(cell_b.reshape(-1).long(), minlength=block).double() / cell_b.shape[0]
+        load = float((per_cell[seg_cell.long()] * length.clamp(0, two_pi)).sum()) / two_pi
+        if load > dense * max(1, seg_cell.numel()):
+            return None  # dense: the caller asks for finer cells (the windows are not built)
     first = torch.remainder(pa[seg_t].double() + lo_ang + math.pi, two_pi) - math.pi
     last = first + length
     every = length >= two_pi
@@ -350,7 +351,7 @@ def _windows(a, b, eps_max, planar, runs, split, dense=None):
     hi_win = torch.cat([b1 + math.pi, b2 + math.pi])
     keep = (hi_win >= lo_win).nonzero().squeeze(1)
     win = torch.cat([seg_cell, seg_cell])[keep], lo_win[keep], hi_win[keep]
-    return cell_b, win, torch.cat([seg_t, seg_t])[keep], load, block
+    return cell_b, win, torch.cat([seg_t, seg_t])[keep], block
 
 
 def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):

@@ -50,6 +50,7 @@ from torchsym.transforms import (
     rotation_3d,
     rotoreflection_3d,
 )
+from torchsym.transforms import mat_det as _det
 from torchsym.transforms import vec_cross as _cross
 from torchsym.transforms import vec_dot as _dot
 
@@ -396,13 +397,6 @@ def _in_continuous(m: list, reps: list, axis: list | None, atol: float) -> bool:
         if max(abs(_dot(row, axis) - u) for row, u in zip(r, axis)) <= atol:
             return True
     return False
-
-
-def _det(r: list) -> float:
-    if len(r) == 2:
-        return r[0][0] * r[1][1] - r[0][1] * r[1][0]
-    return (r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1]) - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
-            + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]))
 
 
 def _as_axis(axis, name: str = "axis") -> torch.Tensor:

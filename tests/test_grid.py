@@ -6,7 +6,7 @@ import pytest
 import torch
 
 import torchsym.discovery.grid as grid_module
-from torchsym.discovery.grid import HIT, MAYBE, MISS, BallGrid, RadiusGrid
+from torchsym.discovery.grid import HIT, MAYBE, MISS, BallGrid, Columns, RadiusGrid
 from torchsym.discovery.membership import scaled_nn_distance, segment_pairs, sort_keys
 from torchsym.discovery.nearest import ScaledNearest
 from torchsym.transforms import rotation_2d, rotation_3d
@@ -109,6 +109,31 @@ def test_per_point_radii_equal_brute_force(d):
     assert torch.equal(one.hits(q), truth)
     with pytest.raises(ValueError, match="radius"):
         RadiusGrid(buf, radius[:-1])
+
+
+@pytest.mark.parametrize("d", [2, 3])
+@pytest.mark.parametrize("split", [1, 2, 3])
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+@pytest.mark.parametrize("slabs", ["table", "bisection"])
+def test_column_pairs_cover_every_point_within_reach(d, split, dtype, slabs, monkeypatch):
+    # each query's candidates hold every buffer point within reach, for any column split, in
+    # either dtype, for queries near the buffer and far outside its box (clamped columns)
+    if slabs == "bisection":
+        monkeypatch.setattr(grid_module, "_COLUMNS_PER_POINT", -1)
+    buf = _cloud(d, "clusters").to(dtype)
+    q = _queries(buf)[::3]
+    reach = 0.2
+    cols = Columns(buf, reach, split=split)
+    assert (cols.start is None) == (slabs == "bisection")
+    within = torch.cdist(q.double(), cols.points.double()) <= reach  # (M, N), sorted buffer order
+    covered = torch.zeros_like(within)
+    pairs = 0
+    for qi, bi in cols.pairs(q):
+        covered[qi, bi] = True
+        pairs += qi.numel()
+    assert bool(within.any())
+    assert not bool((within & ~covered).any())
+    assert pairs < 0.05 * within.numel()  # and it is a pruning, not a scan
 
 
 @pytest.mark.parametrize("d", [2, 3])

@@ -175,13 +175,13 @@ def remembering(test: Callable[[torch.Tensor], torch.Tensor]) -> Callable[[torch
 
 
 def _verify(group: Group, test: Callable[[torch.Tensor], torch.Tensor], threshold: float, known: Group | None,
-            strict: bool) -> bool:
+            strict: bool, batch: int = 8) -> bool:
     els = group.elements if group.is_finite else group.discretize(_CHECK_ORDER).elements
     if known is not None:  # only the elements the group built so far lacks need a test
         els = els[~known._contains_all(els, atol=1e-6)]
-    # in batches of 8, 16, 32, ..., stopping at the first failure: a wrong trial often closes to
-    # a large group, and a right one pays few calls
-    start, size = 0, 8
+    # in batches of `batch`, then twice, four times as many, ..., stopping at the first failure:
+    # a wrong trial often closes to a large group, and a right one pays few calls
+    start, size = 0, batch
     while start < els.shape[0]:
         conf = test(els[start : start + size])
         ok = (conf > threshold) if strict else (conf >= threshold)
@@ -194,7 +194,7 @@ def _verify(group: Group, test: Callable[[torch.Tensor], torch.Tensor], threshol
 def assemble_group(dim: int, elements: torch.Tensor, confidences: torch.Tensor,
                    continuous_axis, test: Callable[[torch.Tensor], torch.Tensor], threshold: float, *,
                    atol: float, strict: bool = False, slack: torch.Tensor | None = None,
-                   refine: Callable[[torch.Tensor], torch.Tensor] | None = None) -> Group:
+                   refine: Callable[[torch.Tensor], torch.Tensor] | None = None, batch: int = 8) -> Group:
     """Greedy: add candidate elements, best first, whenever the enlarged closure still passes.
 
     Candidates within their ``slack`` of the group built so far are skipped before they are
@@ -209,6 +209,9 @@ def assemble_group(dim: int, elements: torch.Tensor, confidences: torch.Tensor,
         threshold: acceptance threshold for ``test``.
         atol: snapping tolerance handed to :meth:`Group.from_matrices`.
         strict: accept on ``>`` (the paper) instead of ``>=``.
+        batch: elements in the first call of ``test`` when a trial group is verified (then twice,
+            four times as many, ...): small where a call's cost grows with its elements, large
+            where it is mostly a fixed overhead.
     """
     order = torch.argsort(confidences.cpu(), descending=True).tolist()
     mats = elements.detach().to(torch.float64).cpu()
@@ -242,7 +245,7 @@ def assemble_group(dim: int, elements: torch.Tensor, confidences: torch.Tensor,
                 trial = Group.continuous(axis=axis, extra=torch.stack(extras + [h]), dim=dim, atol=atol)
             except ValueError:
                 continue
-            if _verify(trial, test, threshold, group, strict):
+            if _verify(trial, test, threshold, group, strict, batch):
                 group, extras = trial, extras + [h]
         return group
     group = Group.trivial(dim)
@@ -254,6 +257,6 @@ def assemble_group(dim: int, elements: torch.Tensor, confidences: torch.Tensor,
             trial = _close(torch.cat([group.generators, h[None]]) if group.order > 1 else h[None], atol)
         except ValueError:
             continue
-        if _verify(trial, test, threshold, group, strict):
+        if _verify(trial, test, threshold, group, strict, batch):
             group = trial
     return group

@@ -254,6 +254,11 @@ class Columns:
         self.keys = keys if self.start is None else None  # the bisection's sorted keys
         self.planes = self.points.T.contiguous()  # (d, N): a coordinate gathers contiguously
         self.offsets = _neighbour_offsets(d - 1, split, str(buffer.device))
+        # per lateral axis as Python numbers (origin, lowest and highest query column kept): the
+        # slab lookup's arithmetic on plain scalars and (M, 2 split + 1) tensors, one axis at a time
+        self._lateral = [(float(self.origin[i]), split, int(self.shape[i]) - 1 - split, int(self.strides[i]))
+                         for i in range(d - 1)]
+        self._steps = _column_steps(split, buffer.dtype, str(buffer.device))
 
     def sq_distance(self, planes: torch.Tensor, qi: torch.Tensor, bi: torch.Tensor) -> torch.Tensor:
         """``|q[qi] - points[bi]|^2`` for queries given as ``(d, M)`` planes (``q.T``), one
@@ -268,6 +273,51 @@ class Columns:
         """Yield ``(query index, sorted-buffer index)`` chunks covering every buffer point within
         ``reach`` of each query (and some a little beyond); ``reuse``: as
         :func:`~.membership.segment_pairs`'s."""
+        if self.start is None:
+            yield from self._bisected_pairs(q, reuse)
+            return
+        lo, lengths = self._slabs(q)
+        owner = torch.arange(q.shape[0], device=q.device).repeat_interleave(lengths.shape[0] // max(1, q.shape[0]))
+        yield from segment_pairs(owner, lo, lengths, reuse=reuse)
+
+    def _slabs(self, q: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The slab of every neighbouring column of each query, by the slice table: ``(M C,)``
+        starts and lengths (query-major; ``C = (2 split + 1)^(d-1)``).
+
+        Conservative in the queries' dtype: the reach is widened by a millionth and each slab by a
+        thousandth of a slice, far beyond rounding, so a point within reach is never cut (points a
+        little beyond only cost a distance each). A query column is clamped to the ones whose
+        neighbours exist: a query clamped there is beyond ``reach`` of every buffer point, so
+        whatever it reads, the distances reject it.
+        """
+        m, work = q.shape[0], q.dtype if q.dtype in (torch.float32, torch.float64) else torch.float32
+        q = q.to(work)
+        gap_a, gap_b, steps = (t.to(work) if t.dtype.is_floating_point else t for t in self._steps)
+        col = gap2 = None
+        for i, (origin, first, last, stride) in enumerate(self._lateral):
+            u = (q[:, i] - origin) * (1.0 / self.side)  # the query's column coordinate
+            c = u.floor().clamp_(first, last)
+            # lateral gap to the column at offset o, in columns: o - f (o > 0), |o| - 1 + f (o < 0)
+            g = torch.addcmul(gap_a, u.sub_(c)[:, None], gap_b)
+            g = g * g
+            ci = (c.long()[:, None] + steps) * stride
+            col, gap2 = (ci, g) if col is None else (col[:, :, None] + ci[:, None, :], gap2[:, :, None] + g[:, None, :])
+        col, gap2 = col.reshape(-1), gap2.reshape(-1)
+        reach = self.reach * (1 + 1e-6)
+        rest = torch.mul(gap2, -self.side * self.side).add_(reach * reach)
+        reached = rest >= 0
+        half = rest.clamp_min_(0).sqrt_().mul_(1.0 / self.z_step).view(m, -1)
+        z = ((q[:, -1] - self.z_lo) * (1.0 / self.z_step))[:, None]
+        top = self.buckets - 1
+        s_lo = (z - half).sub_(1e-3).floor_().clamp_(0, top).long().view(-1)
+        s_hi = (z + half).add_(1e-3).floor_().clamp_(0, top).long().view(-1).add_(1)
+        base = col.mul_(self.buckets)
+        lo = self.start.index_select(0, s_lo.add_(base))
+        hi = self.start.index_select(0, s_hi.add_(base))
+        return lo, hi.sub_(lo).mul_(reached)
+
+    def _bisected_pairs(self, q: torch.Tensor, reuse: bool):
+        """:meth:`pairs` where columns far outnumber points: each slab by two bisections."""
         d, reach, side = self.dim, self.reach, self.side
         lat = q[:, : d - 1]
         # (M, C, d-1): the C = (2 split + 1)^(d-1) neighbouring columns of each query
@@ -282,20 +332,23 @@ class Columns:
         col = (cols * self.strides).sum(-1)
         z = q[:, -1:].double() - self.z_lo
         z_min, z_max = z - half - 1e-9, z + half + 1e-9
-        if self.start is not None:
-            base = col.clamp_(0, self.n_cols - 1) * self.buckets  # an invalid column gets length 0 below
-            top = self.buckets - 1
-            s_lo = torch.floor(z_min / self.z_step).clamp_(0, top).long()
-            s_hi = torch.floor(z_max / self.z_step).clamp_(0, top).long() + 1
-            lo = self.start.index_select(0, (base + s_lo).reshape(-1))
-            hi = self.start.index_select(0, (base + s_hi).reshape(-1))
-        else:  # a slab clamped to the buffer's z range reads no other column
-            base = col.double() * self.z_span
-            lo = torch.searchsorted(self.keys, (base + z_min.clamp(0, self.z_span)).reshape(-1), side="left")
-            hi = torch.searchsorted(self.keys, (base + z_max.clamp(0, self.z_span)).reshape(-1), side="right")
+        # a slab clamped to the buffer's z range reads no other column
+        base = col.double() * self.z_span
+        lo = torch.searchsorted(self.keys, (base + z_min.clamp(0, self.z_span)).reshape(-1), side="left")
+        hi = torch.searchsorted(self.keys, (base + z_max.clamp(0, self.z_span)).reshape(-1), side="right")
         lengths = (hi - lo) * valid.reshape(-1)
         owner = torch.arange(q.shape[0], device=q.device).repeat_interleave(cols.shape[1])
         yield from segment_pairs(owner, lo, lengths, reuse=reuse)
+
+
+@functools.lru_cache(maxsize=16)
+def _column_steps(split: int, dtype: torch.dtype, device: str):
+    """Per column offset ``o`` in ``-split..split``: the lateral gap ``a + b f`` (in columns) from
+    a query at fraction ``f`` of its column, and ``o`` itself (built once: read-only)."""
+    o = torch.arange(-split, split + 1, device=device)
+    a = torch.where(o > 0, o, (-o - 1).clamp_min(0)).to(dtype)
+    b = torch.sign(o).neg().to(dtype)
+    return a, b, o
 
 
 @functools.lru_cache(maxsize=16)

@@ -88,8 +88,14 @@ def segment_pairs(owner: torch.Tensor, lo: torch.Tensor, lengths: torch.Tensor, 
     that are done with a chunk before they ask for the next (no fresh tensors, no page faults).
     """
     cum = torch.cumsum(lengths, 0)
+    n = lengths.shape[0]
+    total = int(cum[-1]) if n else 0
+    if total <= budget:  # one chunk (the usual case): no search for the cuts
+        if total:
+            yield _expand(owner, lo, lengths, cum, total, reuse)
+        return
     cum_cpu = cum.cpu()
-    start, n = 0, lengths.shape[0]
+    start = 0
     while start < n:
         done = int(cum_cpu[start - 1]) if start > 0 else 0
         stop = int(torch.searchsorted(cum_cpu, torch.tensor(done + budget, dtype=cum_cpu.dtype), side="right"))

@@ -106,8 +106,10 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
     reps, conts = representatives(results)
     mats = torch.stack([m for m, _, _ in reps]) if reps else torch.zeros(0, d, d, dtype=torch.float64)
     confs = torch.tensor([c for _, c, _ in reps], dtype=torch.float64)
+    # a call of `test` on 500 points costs mostly its fixed overhead (~0.5 ms): verify a trial
+    # group's elements in one call where they are few
     group = assemble_group(d, mats, confs, conts[0][1] if conts else None, test, thr, atol=max(inc, 1e-3),
-                           strict=True)
+                           strict=True, batch=64)
     timings["group"] = time.perf_counter() - t0
     params = {"method": "paper", "epsilon": eps, "threshold": thr, "num_tests": t, "angle_increment": inc,
               "seed": seed, "device": str(pts.device), "continuous_axes": len(conts)}

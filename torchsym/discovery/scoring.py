@@ -117,7 +117,7 @@ def describe_elements(group: Group, test) -> list[dict]:
         out.append({"kind": "rotation", "axis": None if group.axis is None else group.axis.tolist(),
                     "angle": 0.0, "confidence": None, "matrix": torch.eye(group.dim).tolist(),
                     "continuous": True})
-        els = group.discretize(1).elements
+        els = group.coset_representatives  # discretize(1)'s elements, without building it
     else:
         els = group.elements
     if els.shape[0] > 1:

@@ -1,5 +1,6 @@
 """The lookup grid of the paper test: its sure answers are right, its exact answers equal brute force."""
 
+import itertools
 import math
 
 import pytest
@@ -228,3 +229,29 @@ def test_scratch_buffers_are_reused_per_thread_and_large_ones_are_not_kept():
     scratch.release()
     assert scratch.held_bytes() == 0
     assert scratch.scratch("test buffer", 10, torch.float32, "cpu").data_ptr() != a.data_ptr()  # not the dropped one
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_lattice_min_equals_brute_force_over_the_offsets(d):
+    # the flattened passes read across row ends: exact while the outer layers hold `far`
+    g = torch.Generator().manual_seed(6)
+    reach, far = 3, 30
+    inner = (9, 7, 8)[:d]
+    f = torch.full([n + 2 * reach for n in inner], far, dtype=torch.uint8)
+    core = f[tuple(slice(reach, reach + n) for n in inner)]
+    core.copy_(torch.where(torch.rand(inner, generator=g) < 0.15, 0, far).to(torch.uint8))
+    weights = {k: (abs(k) + 1) ** 2 for k in range(-reach, reach + 1) if (abs(k) + 1) ** 2 <= 12}
+    got = grid_module._lattice_min(f, weights, far)
+    best = torch.full(f.shape, far, dtype=torch.int64)
+    ranges = [range(-reach, reach + 1)] * d
+    for offset in itertools.product(*ranges):
+        if any(o not in weights for o in offset):
+            continue
+        cost = sum(weights[o] for o in offset)
+        shifted = torch.full(f.shape, 10 * far, dtype=torch.int64)  # beyond the lattice: out of reach
+        src = tuple(slice(max(o, 0), n + min(o, 0)) for o, n in zip(offset, f.shape))
+        dst = tuple(slice(max(-o, 0), n + min(-o, 0)) for o, n in zip(offset, f.shape))
+        shifted[dst] = f[src].long()
+        best = torch.minimum(best, shifted + cost)
+    assert torch.equal(got.long(), best.clamp_max(far))
+    assert bool((got < far).any()) and bool((got == far).any())

@@ -48,20 +48,30 @@ def _lattice_min(f: torch.Tensor, weights: dict[int, int], far: int) -> torch.Te
 
     Values are saturated at ``far`` ("out of reach") after each pass, so that ``far`` plus any
     weight fits ``f``'s small integer dtype.
+
+    Each pass shifts the flattened (contiguous) lattice by ``k`` times the axis's stride: one
+    contiguous range per offset, 1.3-2x faster than the strided ranges of the innermost axes. A
+    shift past the end of an axis reads the neighbouring row's far end, so ``f`` must hold
+    ``far`` in its outer ``max(|k|)`` layers on every side (the lookup grid's empty margins): the
+    passes along the other axes keep them ``far``, and ``far`` plus a weight never wins a minimum.
     """
     if 0 not in weights:  # not even the zero offset is allowed
         return torch.full_like(f, far)
+    shape = f.shape
+    strides = [math.prod(shape[i + 1 :]) for i in range(len(shape))]
+    flat = f.reshape(-1)
+    size = flat.numel()
     for dim in range(f.dim()):
-        n = f.shape[dim]
-        out = f + weights[0]  # the zero offset has its weight too
+        out = flat + weights[0]  # the zero offset has its weight too
         for k, w in weights.items():
-            if k == 0 or abs(k) >= n:
+            if k == 0 or abs(k) >= shape[dim]:
                 continue
-            src = f.narrow(dim, max(k, 0), n - abs(k)) + w
-            dst = out.narrow(dim, max(-k, 0), n - abs(k))
-            torch.minimum(dst, src, out=dst)
-        f = out.clamp_max_(far)
-    return f
+            shift = abs(k) * strides[dim]
+            # out[x] vs f[x + k]: for k > 0 the first size - shift entries read from shift on
+            src, dst = (flat[shift:], out[: size - shift]) if k > 0 else (flat[: size - shift], out[shift:])
+            torch.minimum(dst, src + w, out=dst)
+        flat = out.clamp_max_(far)
+    return flat.view(shape)
 
 
 class BallGrid:

@@ -232,7 +232,8 @@ def test_scratch_buffers_are_reused_per_thread_and_large_ones_are_not_kept():
 
 
 @pytest.mark.parametrize("d", [2, 3])
-def test_lattice_min_equals_brute_force_over_the_offsets(d):
+@pytest.mark.parametrize("sides", ["symmetric", "lopsided"])
+def test_lattice_min_equals_brute_force_over_the_offsets(d, sides):
     # the flattened passes read across row ends: exact while the outer layers hold `far`
     g = torch.Generator().manual_seed(6)
     reach, far = 3, 30
@@ -241,6 +242,8 @@ def test_lattice_min_equals_brute_force_over_the_offsets(d):
     core = f[tuple(slice(reach, reach + n) for n in inner)]
     core.copy_(torch.where(torch.rand(inner, generator=g) < 0.15, 0, far).to(torch.uint8))
     weights = {k: (abs(k) + 1) ** 2 for k in range(-reach, reach + 1) if (abs(k) + 1) ** 2 <= 12}
+    if sides == "lopsided":  # offsets -k and +k weighing differently, or only one of them
+        weights = {k: w + (k > 0) for k, w in weights.items() if k >= -1}
     got = grid_module._lattice_min(f, weights, far)
     best = torch.full(f.shape, far, dtype=torch.int64)
     ranges = [range(-reach, reach + 1)] * d

@@ -63,13 +63,17 @@ def _lattice_min(f: torch.Tensor, weights: dict[int, int], far: int) -> torch.Te
     size = flat.numel()
     for dim in range(f.dim()):
         out = flat + weights[0]  # the zero offset has its weight too
-        for k, w in weights.items():
-            if k == 0 or abs(k) >= shape[dim]:
-                continue
-            shift = abs(k) * strides[dim]
-            # out[x] vs f[x + k]: for k > 0 the first size - shift entries read from shift on
-            src, dst = (flat[shift:], out[: size - shift]) if k > 0 else (flat[: size - shift], out[shift:])
-            torch.minimum(dst, src + w, out=dst)
+        for k in sorted({abs(k) for k in weights if 0 < abs(k) < shape[dim]}):
+            shift, sums = k * strides[dim], {}
+            for sign in (1, -1):  # out[x] vs f[x + k] and f[x - k]: one sum where they weigh alike
+                w = weights.get(sign * k)
+                if w is None:
+                    continue
+                if w not in sums:
+                    sums[w] = flat + w if w else flat
+                src = sums[w]
+                dst, src = (out[: size - shift], src[shift:]) if sign > 0 else (out[shift:], src[: size - shift])
+                torch.minimum(dst, src, out=dst)
         flat = out.clamp_max_(far)
     return flat.view(shape)
 

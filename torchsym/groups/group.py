@@ -139,9 +139,10 @@ def _as_matrices(mats, name: str, dim: int | None = None) -> torch.Tensor:
     return t
 
 
-def _check_orthogonal(m: torch.Tensor, name: str, atol: float) -> None:
+def _check_orthogonal(m: torch.Tensor, name: str, atol: float) -> float:
+    """Raise unless every matrix is orthogonal within ``atol``; the largest defect found."""
     if m.shape[0] == 0:
-        return
+        return 0.0
     eye = torch.eye(m.shape[-1], dtype=m.dtype)
     err = (m.transpose(1, 2) @ m - eye).abs().amax((1, 2))
     bad = torch.nonzero(err > atol).flatten()
@@ -150,6 +151,7 @@ def _check_orthogonal(m: torch.Tensor, name: str, atol: float) -> None:
         raise ValueError(
             f"{name}[{i}] is not orthogonal: max |M^T M - I| = {float(err[i]):.3g} > atol={atol:g}"
         )
+    return float(err.max())
 
 
 def _orthonormalise(m: torch.Tensor) -> torch.Tensor:
@@ -164,6 +166,12 @@ def _clean(m: torch.Tensor) -> torch.Tensor:
     """Round entries within 1e-12 of 0, +-1/2, +-1 to those values (cosmetic, keeps exactness)."""
     r = torch.round(m * 2) / 2  # the nearest multiple of 1/2: one of those values where |m| <= 1
     return torch.where(((m - r).abs() < 1e-12) & (r.abs() <= 1), r, m)
+
+
+def _clean_value(x: float) -> float:
+    """:func:`_clean` of one plain float (a few matrices: a tenth of the tensor version's cost)."""
+    r = round(x * 2) / 2
+    return r if abs(x - r) < 1e-12 and abs(r) <= 1 else x
 
 
 # ----------------------------------------------------------------------------- snapping
@@ -374,10 +382,11 @@ def _closure_indices(table: torch.Tensor, gens: list[int]) -> torch.Tensor:
 
 def _frame(u: torch.Tensor) -> torch.Tensor:
     """A unit vector perpendicular to ``u``: the least-aligned coordinate axis, projected (x for z)."""
-    e = torch.zeros(3, dtype=_DTYPE)
-    e[int(torch.argmin(u.abs()))] = 1.0
-    v = e - (e @ u) * u
-    return v / v.norm()
+    uu = u.tolist()
+    i = min(range(3), key=lambda j: abs(uu[j]))  # the first least-aligned one, as argmin
+    v = [float(j == i) - uu[i] * x for j, x in enumerate(uu)]
+    norm = math.sqrt(_dot(v, v))
+    return torch.tensor([x / norm for x in v], dtype=_DTYPE)
 
 
 def _in_continuous(m: list, reps: list, axis: list | None, atol: float) -> bool:
@@ -402,10 +411,11 @@ def _in_continuous(m: list, reps: list, axis: list | None, atol: float) -> bool:
 def _as_axis(axis, name: str = "axis") -> torch.Tensor:
     if axis is None:
         return torch.tensor([0.0, 0.0, 1.0], dtype=_DTYPE)
-    t = _to_tensor(axis, name).reshape(-1)
-    if t.numel() != 3 or not bool(torch.isfinite(t).all()) or float(t.norm()) < 1e-12:
+    v = _to_tensor(axis, name).reshape(-1).tolist()  # plain floats: three numbers
+    norm = math.sqrt(_dot(v, v)) if len(v) == 3 and all(math.isfinite(x) for x in v) else 0.0
+    if not norm >= 1e-12:
         raise ValueError(f"{name} must be a non-zero finite 3-vector, got {axis!r}")
-    return t / t.norm()
+    return torch.tensor([x / norm for x in v], dtype=_DTYPE)
 
 
 # ----------------------------------------------------------------------------- Group
@@ -471,7 +481,7 @@ class Group:
                 n = _cross(axis.tolist(), ref) if t == (-1, 1) else axis.tolist()
                 norm2 = _dot(n, n)
                 reps.append([[e - 2 * a * b / norm2 for b, e in zip(n, row)] for a, row in zip(n, eye)])
-        g._reps = _clean(torch.tensor(reps, dtype=_DTYPE))
+        g._reps = torch.tensor([[[_clean_value(x) for x in row] for row in rep] for rep in reps], dtype=_DTYPE)
         g._cache = {}
         return g
 
@@ -626,8 +636,8 @@ class Group:
         dim, atol = _check_dim(dim), _check_atol(atol)
         u = _as_axis(axis) if dim == 3 else None
         ext = _as_matrices([] if extra is None else extra, "extra", dim)
-        _check_orthogonal(ext, "extra", atol)
-        ext = _orthonormalise(ext)
+        if _check_orthogonal(ext, "extra", atol) > 1e-12:  # (orthogonal to rounding: no polar factor)
+            ext = _orthonormalise(ext)
         # plain floats from here: a few 3 x 3 products per element cost less than tensor calls
         uu = None if u is None else u.tolist()
         types = {(1, 1)}

@@ -42,9 +42,11 @@ from .scratch import ones, scratch
 
 __all__ = ["sweep_hits", "sweep_axes", "angle_grid"]
 
-_CHUNK = 1 << 16  # pairs per chunk of the accumulation: its ~30 temporaries of a chunk's size stay
+_CHUNK = 1 << 17  # pairs per chunk of the accumulation: its ~30 temporaries of a chunk's size stay
 # small enough to be reused (fresh large tensors page-fault here) and large enough for torch's
-# two threads (1.16x faster than one chunk on the dense benchmark buffer, 290 000 pairs)
+# two threads (1.16x faster than one chunk on the dense benchmark buffer, 290 000 pairs); 2^17
+# rather than 2^16 keeps the benchmark buffer's 98 000 pairs in one chunk (its call 1.05x faster,
+# the dense buffer's 1.01x)
 _SLICES, _MIN_SLICES = 1024, 128  # azimuth slices per cell of the windowed sweep's slice table
 _DENSE = 100  # estimated points per eps-cell window above which eps / 2 cells pay (the estimate
 # runs 3-4x the pairs formed: 25 and 150 on the 7500-point half-balls of radius 0.5 and 0.25)

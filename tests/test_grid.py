@@ -8,7 +8,7 @@ import torch
 
 import torchsym.discovery.grid as grid_module
 from torchsym.discovery.grid import HIT, MAYBE, MISS, BallGrid, Columns, RadiusGrid
-from torchsym.discovery.membership import scaled_nn_distance, segment_pairs, sort_keys
+from torchsym.discovery.membership import scaled_nn_distance, segment_pairs, sort_ids, sort_keys
 from torchsym.discovery.nearest import ScaledNearest
 from torchsym.transforms import rotation_2d, rotation_3d
 
@@ -177,6 +177,17 @@ def test_the_images_of_many_maps_are_classified_as_the_points_themselves(d, maps
     assert torch.equal(state, grid.classify(images))
     assert torch.equal(grid.classify_planes(images.unbind(-1)), state)
     assert bool((state == MISS).any()) and bool((state == HIT).any())
+
+
+@pytest.mark.parametrize("size", [300, 1 << 16, 5 << 16, 1 << 31])
+def test_sort_ids_is_a_sort(size):
+    # one radix pass below 2^16, two (low digit, then high) up to 2^32
+    g = torch.Generator().manual_seed(7)
+    ids = torch.randint(0, size, (5000,), generator=g)
+    ids[:50] = size - 1  # the largest id, and many ties
+    order = sort_ids(ids, size)
+    assert torch.equal(ids[order], torch.sort(ids).values)
+    assert torch.equal(torch.sort(order).values, torch.arange(ids.numel()))  # a permutation
 
 
 def test_sort_keys_is_a_sort():

@@ -23,7 +23,14 @@ import math
 
 import torch
 
-from .membership import radius_levels, scaled_nn_distance, segment_pairs, slice_starts, sort_keys
+from .membership import (
+    radius_levels,
+    scaled_nn_distance,
+    segment_pairs,
+    slice_starts,
+    sort_ids,
+    sort_keys,
+)
 from .scratch import scratch
 
 __all__ = ["BallGrid", "Columns", "RadiusGrid", "MISS", "MAYBE", "HIT"]
@@ -250,22 +257,24 @@ class Columns:
         self.z_span = float(hi[-1] - lo[-1]) + 4 * reach + 1.0
         col = (torch.floor((buffer[:, : d - 1] - self.origin) / side).long() * self.strides).sum(-1)
         z = buffer[:, -1].double() - self.z_lo
-        keys, self.order = sort_keys(col.double() * self.z_span + z)
-        self.points = buffer.index_select(0, self.order)
         # slabs by table, not bisection: each column's z range cut into `buckets` equal slices,
         # start[c * buckets + s] = the first sorted point of column c at or above slice s. A slab
         # then reads whole slices (a few points more than it needs, about a quarter at each end)
-        # with two lookups (torch's searchsorted cost ~40 ns a query here)
-        # (a reach tiny next to the extent makes far more columns than points: bisection then)
+        # with two lookups (torch's searchsorted cost ~40 ns a query here); the points need only
+        # be sorted by (column, slice), an integer radix sort
+        # (a reach tiny next to the extent makes far more columns than points: bisection then,
+        # on the points sorted by column and z)
         self.n_cols = n_cols = int(torch.prod(self.shape.double()))
-        self.start = None
+        self.start = self.keys = None
         if n_cols <= _COLUMNS_PER_POINT * buffer.shape[0] + 1024:
             self.buckets = max(1, min(1024, 4 * buffer.shape[0] // n_cols))
             self.z_step = (self.z_span - 1.0) / self.buckets
-            ids = torch.floor(z.index_select(0, self.order) / self.z_step).long().clamp_(0, self.buckets - 1)
-            ids.add_(col.index_select(0, self.order), alpha=self.buckets)
-            self.start = slice_starts(ids, n_cols * self.buckets)
-        self.keys = keys if self.start is None else None  # the bisection's sorted keys
+            ids = torch.floor(z / self.z_step).long().clamp_(0, self.buckets - 1).add_(col, alpha=self.buckets)
+            self.order = sort_ids(ids, n_cols * self.buckets)
+            self.start = slice_starts(ids.index_select(0, self.order), n_cols * self.buckets)
+        else:
+            self.keys, self.order = sort_keys(col.double() * self.z_span + z)
+        self.points = buffer.index_select(0, self.order)
         self.planes = self.points.T.contiguous()  # (d, N): a coordinate gathers contiguously
         self.offsets = _neighbour_offsets(d - 1, split, str(buffer.device))
         # per lateral axis as Python numbers (origin, lowest and highest query column kept): the

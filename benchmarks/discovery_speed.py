@@ -15,7 +15,9 @@ the coordinate axes + 3 coordinate reflections = 558 candidates.
 (c) torchsym paper mode, ``discover(points, method="paper", num_tests=500)``; its candidate-test
     stage alone is reported too.
 Speeds are medians of several runs after untimed warm-up calls (both (b) and (c); the first
-call of (c) in the process is printed too), quoted as ratios measured in this process.
+call of (c) in the process is printed too), quoted as ratios measured in this process; (b) and
+(c) alternate in blocks of three calls, and (c) vs (b) is the median over the blocks of the
+ratio of their medians.
 """
 
 from __future__ import annotations
@@ -130,10 +132,7 @@ def compare(buffer_t, mats, eps, num_tests, rng, reps, subset):
     t_a = t_loop / subset * len(mats)
     print(f"(a) paper loop:   {t_a:8.2f} s  (extrapolated from {subset} candidates: {t_loop:.2f} s)")
 
-    t_b, conf_b = timed(lambda: kdtree_confidences(buffer, mats, num_tests, eps, rng), reps, warmup=2)
-    print(f"(b) cKDTree:      {t_b * 1e3:8.1f} ms  (scipy's default, one worker)")
     t_b2, _ = timed(lambda: kdtree_confidences(buffer, mats, num_tests, eps, rng, workers=-1), reps, warmup=2)
-    print(f"    cKDTree, workers=-1 (every core, as torch's threads): {t_b2 * 1e3:.1f} ms")
 
     stage = []
 
@@ -144,10 +143,31 @@ def compare(buffer_t, mats, eps, num_tests, rng, reps, subset):
         return r
 
     t_cold, _ = timed(run_c, 1)  # the first call in this process: caches and scratch buffers fill
-    run_c()
+    timed(run_c, 2)  # untimed warm-up, as (b)'s
+    kdtree_confidences(buffer, mats, num_tests, eps, rng)
     stage.clear()
-    t_c, rep = timed(run_c, reps)
-    t_ct = statistics.median(stage)
+    # (b) and (c) alternate in blocks of three calls, so that both see the same machine (the shared
+    # machines here swing by 30 % and more within a minute, which one block of (b) then one of (c)
+    # turns into a swing of the ratio); the median of a block drops its first call, which pays for
+    # the switch (the other method's large arrays freed and the heap trimmed: page faults)
+    t_bs, t_cs, ratios = [], [], []
+    for _ in range(reps):
+        block_b, block_c = [], []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            conf_b = kdtree_confidences(buffer, mats, num_tests, eps, rng)
+            block_b.append(time.perf_counter() - t0)
+        for _ in range(3):
+            t0 = time.perf_counter()
+            rep = run_c()
+            block_c.append(time.perf_counter() - t0)
+        t_bs += block_b
+        t_cs += block_c
+        ratios.append(statistics.median(block_b) / statistics.median(block_c))
+    t_b, t_c, t_ct = statistics.median(t_bs), statistics.median(t_cs), statistics.median(stage)
+    ratio = statistics.median(ratios)
+    print(f"(b) cKDTree:      {t_b * 1e3:8.1f} ms  (scipy's default, one worker)")
+    print(f"    cKDTree, workers=-1 (every core, as torch's threads): {t_b2 * 1e3:.1f} ms")
     conf_c = np.concatenate([f.confidence.numpy() for f in rep.families])
     print(f"(c) torchsym:     {t_c * 1e3:8.1f} ms total, {t_ct * 1e3:.1f} ms candidate tests "
           f"(group assembly {rep.timings['group'] * 1e3:.1f} ms); group {rep.group.name}; "
@@ -156,8 +176,9 @@ def compare(buffer_t, mats, eps, num_tests, rng, reps, subset):
     se = np.sqrt(2 * np.clip(conf_b * (1 - conf_b), 1e-4, None) / num_tests)
     print(f"    confidences (b) vs (c): mean |diff| {diff.mean():.4f}, max {diff.max():.3f}, "
           f"share within 3 binomial SE {(diff <= 3 * se + 1e-9).mean():.3f}")
-    print(f"    speed-up (c) vs (a): {t_a / t_c:8.0f}x   (c) vs (b): {t_b / t_c:6.1f}x   "
-          f"[test stage alone: {t_a / t_ct:.0f}x, {t_b / t_ct:.1f}x]   (c) vs (b, every core): {t_b2 / t_c:.1f}x")
+    print(f"    speed-up (c) vs (a): {t_a / t_c:8.0f}x   (c) vs (b): {ratio:6.1f}x (median of {reps} "
+          f"alternating blocks; of all calls' medians {t_b / t_c:.1f}x)   [test stage alone: {t_a / t_ct:.0f}x, "
+          f"{t_b / t_ct:.1f}x]   (c) vs (b, every core): {t_b2 / t_c:.1f}x")
 
 
 if __name__ == "__main__":

@@ -620,3 +620,26 @@ def test_describe_matrix_round_trips_every_kind_of_orthogonal_matrix():
         assert r["kind"] == "rotation" and torch.allclose(rot2(r["angle"]), rot2(t), atol=1e-12)
         f = describe_matrix(ref2(t / 2)[0])  # the mirror line at t / 2
         assert f["kind"] == "reflection" and f["angle"] == pytest.approx(t / 2 % math.pi, abs=1e-12)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_the_new_cosets_are_the_discretized_elements_a_subgroup_lacks(dim):
+    # what the group assembly verifies: every element of discretize(n) outside the smaller
+    # continuous group, and no other
+    axis = None if dim == 2 else torch.tensor([1.0, 2.0, 2.0], dtype=torch.float64) / 3
+    turn = Group.continuous(axis=axis, dim=dim)
+    if dim == 2:
+        extras = [torch.diag(torch.tensor([1.0, -1.0], dtype=torch.float64))]
+    else:
+        e = torch.tensor([2.0, -1.0, 0.0], dtype=torch.float64) / math.sqrt(5)
+        extras = [2 * torch.outer(e, e) - torch.eye(3, dtype=torch.float64),  # a half-turn across
+                  torch.eye(3, dtype=torch.float64) - 2 * torch.outer(axis, axis)]  # the mirror normal to it
+    for k in range(1, len(extras) + 1):
+        bigger = Group.continuous(axis=axis, extra=torch.stack(extras[:k]), dim=dim)
+        for smaller in (turn, *([Group.continuous(axis=axis, extra=torch.stack(extras[:1]), dim=dim)] if k > 1 else [])):
+            els = bigger.discretize(12).elements
+            lacking = els[~smaller._contains_all(els, atol=1e-6)]
+            new = bigger._coset_elements(12, without=smaller)
+            assert new.shape[0] == lacking.shape[0] > 0
+            assert torch.allclose(new, lacking, atol=1e-12)
+    assert bigger._coset_elements(12, without=bigger).shape[0] == 0

@@ -31,6 +31,7 @@ Example:
 
 from __future__ import annotations
 
+import functools
 import itertools
 import json
 import math
@@ -406,6 +407,16 @@ def _in_continuous(m: list, reps: list, axis: list | None, atol: float) -> bool:
         if max(abs(_dot(row, axis) - u) for row, u in zip(r, axis)) <= atol:
             return True
     return False
+
+
+@functools.lru_cache(maxsize=32)
+def _turns(dim: int, axis: tuple | None, n: int) -> torch.Tensor:
+    """The rotations by ``2 pi k / n``, ``k < n``, about ``axis`` (3-D; any in 2-D), built once
+    per (axis, n) (read-only: callers derive new tensors from it)."""
+    angles = torch.arange(n, dtype=_DTYPE) * (2 * math.pi / n)
+    if dim == 2:
+        return rotation_2d(angles, dtype=_DTYPE)
+    return rotation_3d(torch.tensor(axis, dtype=_DTYPE), angles)
 
 
 def _as_axis(axis, name: str = "axis") -> torch.Tensor:
@@ -866,11 +877,17 @@ class Group:
         n = _check_count(n, "n")
         if self.is_finite:
             return self
-        angles = torch.arange(n, dtype=_DTYPE) * (2 * math.pi / n)
-        rots = (
-            rotation_2d(angles, dtype=_DTYPE) if self._dim == 2 else rotation_3d(self._axis, angles)
-        )
-        return Group._finite(torch.cat([rots @ h for h in self._reps]))
+        return Group._finite(self._coset_elements(n))
+
+    def _coset_elements(self, n: int, without: Group | None = None) -> torch.Tensor:
+        """:meth:`discretize`'s elements, less the cosets that ``without`` (a continuous group
+        about the same axis) holds already: only those of this group's coset types it lacks."""
+        skip = () if without is None else without._types
+        reps = [h for t, h in zip((t for t in _TYPE_ORDER if t in self._types), self._reps) if t not in skip]
+        rots = _turns(self._dim, None if self._axis is None else tuple(self._axis.tolist()), n)
+        if not reps:
+            return rots[:0]
+        return torch.cat([rots @ h for h in reps])
 
     def is_subgroup_of(self, other: Group) -> bool:
         """Whether every element of ``self`` lies in ``other``."""

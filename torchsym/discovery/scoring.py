@@ -54,14 +54,15 @@ def grid_families(fams: list[Family], tests, buffer, grid, increment, count, rot
         found = sweep_axes(pre.index_select(0, rows), buffer, axes, increment, count, grid.eps,
                            need=need.index_select(0, rows))
         hits.index_copy_(0, rows, hits.index_select(0, rows) | found)
-    return [family_result(f, hits[i], increment, count, rotations[i] @ f.pre) for i, f in enumerate(fams)]
+    conf = (hits.sum(1).double() / hits.shape[1]).cpu()  # every family's at once: hits.mean, exactly
+    return [family_result(f, hits[i], increment, count, rotations[i] @ f.pre, conf[i]) for i, f in enumerate(fams)]
 
 
-def family_result(fam: Family, hits: torch.Tensor, increment, count, mats=None) -> FamilyResult:
-    """``(T, count)`` hits of a family's grid angles -> its :class:`FamilyResult` (``mats``:
-    the members' matrices, when the caller has them)."""
+def family_result(fam: Family, hits: torch.Tensor, increment, count, mats=None, conf=None) -> FamilyResult:
+    """``(T, count)`` hits of a family's grid angles -> its :class:`FamilyResult` (``mats``,
+    ``conf``: the members' matrices and confidences, when the caller has them)."""
     params = torch.arange(count, dtype=torch.float64) * increment
-    conf = hits.double().mean(dim=0).cpu()
+    conf = hits.double().mean(dim=0).cpu() if conf is None else conf
     mats = (fam.matrices(params.to(fam.pre.device)) if mats is None else mats).cpu()
     return FamilyResult(fam.name, fam.kind, params, mats, conf, torch.zeros(count, dtype=torch.bool),
                         fam.describe(params.to(fam.pre.device)))

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import functools
 import time
 
@@ -42,6 +41,13 @@ def _axis_rotations(increment: float, count: int, device: str) -> torch.Tensor:
     eye = torch.eye(3, dtype=torch.float64, device=device)
     angles = torch.arange(count, dtype=torch.float64, device=device) * increment
     return torch.stack([rotation_3d(eye[axis].expand(count, 3), angles) for axis in range(3)])
+
+
+def _own(description: dict) -> dict:
+    """A copy of a cached description that a report may hold (and a user change): its axis
+    list copied too (copy.deepcopy cost 55 us a call)."""
+    axis = description["axis"]
+    return {**description, "axis": None if axis is None else list(axis)}
 
 
 def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> SymmetryReport:
@@ -90,7 +96,7 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
               "reflection over plane xoy (z -> -z)"])
     for i in range(d):
         results.append((None, fixed_family(names[i], "reflection", flips[i : i + 1].clone(), conf[i : i + 1],
-                                            [copy.deepcopy(described[i])])))  # the report's own
+                                            [_own(described[i])])))
     for _, res in results:
         res.accepted = res.confidence > thr
     timings["test"] = time.perf_counter() - t0

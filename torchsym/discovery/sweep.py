@@ -416,4 +416,5 @@ def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):
         diff.index_add_(0, k1, one, alpha=-1)
     # in place, int32: torch promotes an int32 cumsum to int64 (~30x slower here), and a fresh output costs more
     run = diff.view(n_tests, width).cumsum_(1)
-    return (run[:, :count] + run[:, count : 2 * count]) > 0
+    head = run[:, :count].add_(run[:, count : 2 * count])  # folded in place: no 0.7 MB temporary to fault
+    return head > 0

@@ -120,3 +120,29 @@ def test_group_assembly_tests_each_element_once_with_the_same_answer():
     assert torch.equal(again[:2], first)
     assert torch.equal(again, test(mats))
     assert len(set(again.tolist())) == 3  # three different answers, each in its place
+
+
+@pytest.mark.parametrize("layout", ["block", "gap"])
+def test_grid_families_equal_brute_force_whichever_families_need_the_sweep(layout):
+    # the lookup settles every image of a family whose tests lie far from the buffer: with such
+    # a family between two others ("gap") the swept families are not one block of rows
+    from torchsym.discovery.candidates import Family, grid_count
+    from torchsym.discovery.grid import BallGrid
+    from torchsym.discovery.scoring import grid_families
+
+    buf = demo_points("dome", 1500, seed=3) * 0.5
+    eye = torch.eye(3, dtype=torch.float64)
+    fams = [Family(f"rotation about {a}", "rotation", eye["xyz".index(a)], eye) for a in "xzy"]
+    g = torch.Generator().manual_seed(4)
+    tests = torch.stack([buf[torch.randint(1500, (60,), generator=g)] for _ in fams])
+    if layout == "gap":
+        tests[1] += torch.tensor([0.0, 0.0, 5.0])  # circles about z far above the buffer: all misses
+    inc = 0.034
+    count = grid_count(inc)
+    results = grid_families(fams, tests, buf, BallGrid(buf, 0.1), inc, count)
+    for fam, res, t in zip(fams, results, tests):
+        images = torch.einsum("kij,tj->tki", fam.matrices(res.params).float(), t)  # (T, count, 3)
+        truth = (scaled_nn_distance(images.reshape(-1, 3), buf, 0.1) <= 1).reshape(60, count)
+        assert torch.equal(res.confidence, truth.double().mean(0))
+    assert 0 < float(results[0].confidence.min()) < 1  # a tilting axis: partly inside
+    assert (float(results[1].confidence.max()) == 0) == (layout == "gap")

@@ -176,6 +176,9 @@ def test_the_images_of_many_maps_are_classified_as_the_points_themselves(d, maps
     assert state.shape == (points.shape[0], mats.shape[0])
     assert torch.equal(state, grid.classify(images))
     assert torch.equal(grid.classify_planes(images.unbind(-1)), state)
+    into = torch.full_like(state, 7)
+    assert grid.classify_images(mats, points, into=into).data_ptr() == into.data_ptr()
+    assert torch.equal(into, state)
     assert bool((state == MISS).any()) and bool((state == HIT).any())
 
 

@@ -159,7 +159,7 @@ class BallGrid:
         ``(d, ...)`` tensor), the layout a batched rotation produces most cheaply."""
         return self._states(plane.to(self.buffer.dtype) * self._scale for plane in planes)
 
-    def classify_images(self, mats: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+    def classify_images(self, mats: torch.Tensor, points: torch.Tensor, into: torch.Tensor | None = None) -> torch.Tensor:
         """``(K, d, d)`` maps and ``(T, d)`` points -> ``(T, K)`` states of ``mats[k] @ points[t]``;
         with leading batch dims, ``(F, K, d, d)`` and ``(F, T, d)`` -> ``(F, T, K)``, the
         images of each batch's points under its own maps.
@@ -167,6 +167,7 @@ class BallGrid:
         One matrix product gives every image's coordinates in cells (the cell scale folded into
         it), laid out ``(..., T, d, K)`` so that each coordinate plane is read contiguously; a
         coordinate that all the maps compute alike is left out of it and computed once a point.
+        ``into``: a contiguous uint8 tensor of the result's shape to write the states into.
         """
         dtype = self.buffer.dtype
         k, d = mats.shape[-3], self.dim
@@ -187,9 +188,9 @@ class BallGrid:
         for i in range(d):
             if i not in planes:  # (..., T, 1): broadcast over the maps
                 planes[i] = (pts @ (m[0, i] * self._scale))[..., None]
-        return self._states([planes[i] for i in range(d)])
+        return self._states([planes[i] for i in range(d)], into)
 
-    def _states(self, scaled) -> torch.Tensor:
+    def _states(self, scaled, into: torch.Tensor | None = None) -> torch.Tensor:
         """States from coordinate planes already in cell units (each a temporary: changed in place;
         a plane of shape ``(T, 1)`` is broadcast against the others)."""
         scaled = list(scaled)
@@ -204,6 +205,8 @@ class BallGrid:
             else:
                 cell.add_(c, alpha=stride)
         index = scratch("cell index", cell.numel(), torch.int32, cell.device).copy_(cell.reshape(-1))
+        if into is not None:
+            return torch.index_select(self.state, 0, index, out=into.view(-1)).view(cell.shape)
         return self.state.index_select(0, index).reshape(cell.shape)
 
     def hits(self, queries: torch.Tensor) -> torch.Tensor:

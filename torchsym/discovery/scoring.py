@@ -44,16 +44,24 @@ def grid_families(fams: list[Family], tests, buffer, grid, increment, count, rot
         angles = torch.arange(count, dtype=torch.float64, device=pre.device) * increment
         rotations = torch.stack([f.rotations(angles) for f in fams])
     # family by family: one batched lookup ran 1.2x slower here (its temporaries are 3x larger)
-    state = torch.stack([grid.classify_images(r, p) for r, p in zip(rotations, pre)])  # (F, T, count)
+    state = torch.empty(len(fams), pre.shape[1], count, dtype=torch.uint8, device=pre.device)  # (F, T, count)
+    for i, (r, p) in enumerate(zip(rotations, pre)):
+        grid.classify_images(r, p, into=state[i])
     hits = state == HIT
     need = state == MAYBE
     todo = [i for i, wanted in enumerate(need.flatten(1).any(1).tolist()) if wanted]
     if todo:
         axes = None if fams[0].axis is None else torch.stack([fams[i].axis for i in todo])
-        rows = torch.tensor(todo, device=pre.device)
-        found = sweep_axes(pre.index_select(0, rows), buffer, axes, increment, count, grid.eps,
-                           need=need.index_select(0, rows))
-        hits.index_copy_(0, rows, hits.index_select(0, rows) | found)
+        if todo == list(range(todo[0], todo[-1] + 1)):  # a block of families (the usual case): views
+            first, n = todo[0], len(todo)
+            found = sweep_axes(pre.narrow(0, first, n), buffer, axes, increment, count, grid.eps,
+                               need=need.narrow(0, first, n))
+            hits.narrow(0, first, n).logical_or_(found)
+        else:
+            rows = torch.tensor(todo, device=pre.device)
+            found = sweep_axes(pre.index_select(0, rows), buffer, axes, increment, count, grid.eps,
+                               need=need.index_select(0, rows))
+            hits.index_copy_(0, rows, hits.index_select(0, rows) | found)
     conf = (hits.sum(1).double() / hits.shape[1]).cpu()  # every family's at once: hits.mean, exactly
     return [family_result(f, hits[i], increment, count, rotations[i] @ f.pre, conf[i]) for i, f in enumerate(fams)]
 

@@ -102,9 +102,9 @@ class BallGrid:
         self.eps_lo = float(self.radius.min()) if self.radius is not None else self.eps
         self.buffer = buffer
         self.dim = buffer.shape[1]
-        lo, hi = buffer.min(dim=0).values, buffer.max(dim=0).values
+        lo, hi = torch.aminmax(buffer, dim=0)
         self._lookup(buffer, lo, hi)
-        self.columns = Columns(buffer, self.eps)
+        self.columns = Columns(buffer, self.eps, bounds=(lo, hi))
         sq = None if self.radius is None else self.radius.to(buffer.dtype) ** 2
         self.sorted_sq_radius = None if sq is None else sq[self.columns.order]
 
@@ -128,8 +128,12 @@ class BallGrid:
         # of float32's memory traffic) while far + the largest weight fits
         far = int(bound) + 1
         dtype = torch.uint8 if 2 * far <= 255 else torch.int16
-        occ = torch.full(shape.tolist(), far, dtype=dtype, device=buffer.device)
-        occ[tuple(coords.T)] = 0
+        dims = shape.tolist()
+        occ = torch.full(dims, far, dtype=dtype, device=buffer.device)
+        flat = coords[:, 0] * math.prod(dims[1:])
+        for i in range(1, d):
+            flat.add_(coords[:, i], alpha=math.prod(dims[i + 1 :]))
+        occ.view(-1).index_fill_(0, flat, 0)  # (a tuple-of-coordinates index: 0.2 ms here)
         span = range(-reach, reach + 1)
         sure = _lattice_min(occ, {k: (abs(k) + 1) ** 2 for k in span
                                   if (abs(k) + 1) ** 2 <= sure_bound}, far) <= int(sure_bound)
@@ -244,10 +248,11 @@ class Columns:
     points (from about 3e5 points in the benchmark's half-ball; see ``_SPLIT_LOADS``).
     """
 
-    def __init__(self, buffer: torch.Tensor, reach: float, split: int | None = None):
+    def __init__(self, buffer: torch.Tensor, reach: float, split: int | None = None, bounds=None):
+        """``bounds``: the buffer's ``(min, max)`` per coordinate, when the caller has them."""
         d = self.dim = buffer.shape[1]
         self.reach = reach = float(reach)
-        lo, hi = buffer.min(dim=0).values, buffer.max(dim=0).values
+        lo, hi = torch.aminmax(buffer, dim=0) if bounds is None else bounds
         if split is None:
             split = _column_split(buffer.shape[0], (hi - lo).tolist(), reach)
         self.split = split
@@ -258,7 +263,10 @@ class Columns:
                                     device=buffer.device)
         self.z_lo = float(lo[-1]) - 2 * reach
         self.z_span = float(hi[-1] - lo[-1]) + 4 * reach + 1.0
-        col = (torch.floor((buffer[:, : d - 1] - self.origin) / side).long() * self.strides).sum(-1)
+        col = None  # the column of each point, one lateral axis at a time
+        for i in range(d - 1):
+            c = torch.floor((buffer[:, i] - float(self.origin[i])) / side).long()
+            col = c * int(self.strides[i]) if col is None else col.add_(c, alpha=int(self.strides[i]))
         z = buffer[:, -1].double() - self.z_lo
         # slabs by table, not bisection: each column's z range cut into `buckets` equal slices,
         # start[c * buckets + s] = the first sorted point of column c at or above slice s. A slab

@@ -11,9 +11,10 @@ lattice) mark
 
 and only the queries in between, a thin band about ``epsilon`` from the buffer's boundary (about
 5 % of them on a dense buffer), are checked point by point. For that the buffer is also sorted
-into *columns* (cells of side ``epsilon`` in the first ``d - 1`` coordinates, sorted by the last
-one inside each): a query reads, in each of its ``3^(d-1)`` neighbouring columns, only the slab
-of the last coordinate that the ``epsilon``-ball reaches there — two table lookups per column.
+into *columns* (cells of side ``epsilon`` in the first ``d - 1`` coordinates, sorted by slices of
+the last one inside each): a query reads, in each of its ``3^(d-1)`` neighbouring columns, only
+the slab of the last coordinate that the ``epsilon``-ball reaches there — two table lookups per
+column.
 """
 
 from __future__ import annotations
@@ -237,10 +238,11 @@ class BallGrid:
 
 class Columns:
     """The buffer sorted into columns (cells of side ``reach / split`` in the first ``d - 1``
-    coordinates, sorted by the last one inside each), for the candidates within ``reach`` of a
-    query: in each of its ``(2 split + 1)^(d-1)`` neighbouring columns that the ``reach``-ball
-    meets, the slab of the last coordinate that it leaves there, found by two table lookups (two
-    bisections where columns far outnumber points).
+    coordinates, sorted by slices of the last one inside each; by the last one itself where
+    columns far outnumber points), for the candidates within ``reach`` of a query: in each of its
+    ``(2 split + 1)^(d-1)`` neighbouring columns that the ``reach``-ball meets, the slab of the
+    last coordinate that it leaves there, found by two table lookups (two bisections where
+    columns far outnumber points).
 
     ``split`` (default: from the buffer's density) trades columns for candidates: a query reads
     a box of ``(3 reach)^(d-1)`` laterally with ``split = 1``, about ``(2 reach)^(d-1)`` (its

@@ -146,3 +146,20 @@ def test_grid_families_equal_brute_force_whichever_families_need_the_sweep(layou
         assert torch.equal(res.confidence, truth.double().mean(0))
     assert 0 < float(results[0].confidence.min()) < 1  # a tilting axis: partly inside
     assert (float(results[1].confidence.max()) == 0) == (layout == "gap")
+
+
+@pytest.mark.parametrize("method", ["paper", "calibrated"])
+def test_a_report_holds_no_inference_tensors(method):
+    # the paper test runs under torch.inference_mode; what it returns must be ordinary tensors
+    # (a user may take a candidate as the start of a gradient search, or hand it to a layer)
+    pts = demo_points("dome", 1500, seed=5) * 0.5
+    report = torchsym.discover(pts, method=method, seed=5)
+    tensors = [t for fam in report.families for t in (fam.params, fam.matrices, fam.confidence, fam.accepted)]
+    tensors += [report.points, report.group.coset_representatives if not report.group.is_finite
+                else report.group.elements]
+    assert tensors and not any(t.is_inference() for t in tensors)
+    m = report.families[0].matrices[:2].requires_grad_()  # in place on a report tensor, outside inference mode
+    (m.sum() * 2).backward()
+    # and the scratch tensors the sweep reused inside inference mode serve a plain call afterwards
+    again = torchsym.discover(pts, method=method, seed=5)
+    assert torch.equal(again.families[0].confidence, report.families[0].confidence)

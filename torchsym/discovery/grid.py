@@ -380,18 +380,22 @@ class Columns:
 @functools.lru_cache(maxsize=16)
 def _column_steps(split: int, dtype: torch.dtype, device: str):
     """Per column offset ``o`` in ``-split..split``: the lateral gap ``a + b f`` (in columns) from
-    a query at fraction ``f`` of its column, and ``o`` itself (built once: read-only)."""
-    o = torch.arange(-split, split + 1, device=device)
-    a = torch.where(o > 0, o, (-o - 1).clamp_min(0)).to(dtype)
-    b = torch.sign(o).neg().to(dtype)
-    return a, b, o
+    a query at fraction ``f`` of its column, and ``o`` itself (built once: read-only; plain
+    tensors even when first asked for inside inference mode)."""
+    with torch.inference_mode(False):
+        o = torch.arange(-split, split + 1, device=device)
+        a = torch.where(o > 0, o, (-o - 1).clamp_min(0)).to(dtype)
+        b = torch.sign(o).neg().to(dtype)
+        return a, b, o
 
 
 @functools.lru_cache(maxsize=16)
 def _neighbour_offsets(k: int, split: int, device: str) -> torch.Tensor:
-    """The offsets in ``{-split, ..., split}^k``, ``((2 split + 1)^k, k)`` (built once: read-only)."""
-    steps = torch.arange(-split, split + 1, device=device)
-    return torch.stack(torch.meshgrid(*[steps] * k, indexing="ij"), -1).reshape(-1, k)
+    """The offsets in ``{-split, ..., split}^k``, ``((2 split + 1)^k, k)`` (built once: read-only;
+    a plain tensor even when first asked for inside inference mode)."""
+    with torch.inference_mode(False):
+        steps = torch.arange(-split, split + 1, device=device)
+        return torch.stack(torch.meshgrid(*[steps] * k, indexing="ij"), -1).reshape(-1, k)
 
 
 def _column_split(n: int, extent: list[float], reach: float) -> int:

@@ -67,7 +67,10 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
     axes = [None] if d == 2 else [eye[i] for i in range(3)]
     buf = pts.to(dtype)
     try:
-        grid = BallGrid(buf, eps)
+        # the grid and every membership query below run without autograd's bookkeeping (see
+        # scoring.grid_families); only plain tensors computed from their answers leave
+        with torch.inference_mode():
+            grid = BallGrid(buf, eps)
         within = grid.hits
     except ValueError:  # epsilon tiny next to the buffer's extent: scan directly
         grid = None
@@ -90,7 +93,9 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
     flips, described = _coordinate_flips(d)
     tests = torch.stack([draw() for _ in range(d)])  # fresh draws per candidate, (d, T, d)
     moved = torch.einsum("kij,ktj->kti", flips.to(dtype).to(pts.device), tests.to(dtype))
-    conf = within(moved).double().mean(dim=1)
+    with torch.inference_mode():
+        hit = within(moved)
+    conf = hit.double().mean(dim=1)  # outside inference mode: the report keeps it
     names = (["reflection over the y-axis (x -> -x)", "reflection over the x-axis (y -> -y)"] if d == 2 else
              ["reflection over plane yoz (x -> -x)", "reflection over plane xoz (y -> -y)",
               "reflection over plane xoy (z -> -z)"])
@@ -106,8 +111,10 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
 
     @remembering
     def test(mats):
-        moved = torch.einsum("kij,tj->kti", mats.to(dtype).to(pts.device), test_pts.to(dtype))
-        return within(moved).double().mean(dim=1).cpu()
+        with torch.inference_mode():
+            moved = torch.einsum("kij,tj->kti", mats.to(dtype).to(pts.device), test_pts.to(dtype))
+            hit = within(moved)
+        return hit.double().mean(dim=1).cpu()
 
     reps, conts = representatives(results)
     mats = torch.stack([m for m, _, _ in reps]) if reps else torch.zeros(0, d, d, dtype=torch.float64)

@@ -39,10 +39,21 @@ def grid_families(fams: list[Family], tests, buffer, grid, increment, count, rot
     ``(F, T, d)``, each family's own; ``grid`` a :class:`~.grid.BallGrid` of ``buffer``;
     ``rotations``: ``(F, count, d, d)``, the families' rotations at the grid angles, when the
     caller has them)."""
-    pre = torch.stack([t @ f.pre.to(t.dtype).T for f, t in zip(fams, tests)])
     if rotations is None:
-        angles = torch.arange(count, dtype=torch.float64, device=pre.device) * increment
+        angles = torch.arange(count, dtype=torch.float64, device=tests.device) * increment
         rotations = torch.stack([f.rotations(angles) for f in fams])
+    # the lookup and the sweep (some 500 tensor operations) without autograd's bookkeeping: 4-8 %
+    # of a paper call. Nothing made in there leaves it: the results below are computed afresh from
+    # its hits (inference tensors must not reach a user, who may differentiate through a report)
+    with torch.inference_mode():
+        hits = _grid_hits(fams, tests, buffer, grid, increment, count, rotations)
+    conf = (hits.sum(1).double() / hits.shape[1]).cpu()  # every family's at once: hits.mean, exactly
+    return [family_result(f, None, increment, count, rotations[i] @ f.pre, conf[i]) for i, f in enumerate(fams)]
+
+
+def _grid_hits(fams, tests, buffer, grid, increment, count, rotations) -> torch.Tensor:
+    """:func:`grid_families`' ``(F, T, count)`` hits."""
+    pre = torch.stack([t @ f.pre.to(t.dtype).T for f, t in zip(fams, tests)])
     # family by family: one batched lookup ran 1.2x slower here (its temporaries are 3x larger)
     state = torch.empty(len(fams), pre.shape[1], count, dtype=torch.uint8, device=pre.device)  # (F, T, count)
     for i, (r, p) in enumerate(zip(rotations, pre)):
@@ -62,8 +73,7 @@ def grid_families(fams: list[Family], tests, buffer, grid, increment, count, rot
             found = sweep_axes(pre.index_select(0, rows), buffer, axes, increment, count, grid.eps,
                                need=need.index_select(0, rows))
             hits.index_copy_(0, rows, hits.index_select(0, rows) | found)
-    conf = (hits.sum(1).double() / hits.shape[1]).cpu()  # every family's at once: hits.mean, exactly
-    return [family_result(f, hits[i], increment, count, rotations[i] @ f.pre, conf[i]) for i, f in enumerate(fams)]
+    return hits
 
 
 def family_result(fam: Family, hits: torch.Tensor, increment, count, mats=None, conf=None) -> FamilyResult:

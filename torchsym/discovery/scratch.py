@@ -55,7 +55,8 @@ def scratch(name: str, size: int, dtype: torch.dtype, device: torch.device) -> t
     kept = _kept()
     buf = kept.get((name, dtype))
     if buf is None or buf.numel() < size:
-        buf = kept[(name, dtype)] = torch.empty(size, dtype=dtype)
+        with torch.inference_mode(False):  # a normal tensor even when asked for inside inference
+            buf = kept[(name, dtype)] = torch.empty(size, dtype=dtype)  # mode: reused outside it
     return buf[:size]
 
 
@@ -76,5 +77,6 @@ def _constant(name, size, dtype, device, make):
     kept = _kept()
     buf = kept.get((name, dtype))
     if buf is None or buf.numel() < size:  # grown by doubling: few rebuilds
-        buf = kept[(name, dtype)] = make(min(most, max(size, 2 * (0 if buf is None else buf.numel()))), device)
+        with torch.inference_mode(False):  # (see scratch)
+            buf = kept[(name, dtype)] = make(min(most, max(size, 2 * (0 if buf is None else buf.numel()))), device)
     return buf[:size]

@@ -42,8 +42,8 @@ def grid_families(fams: list[Family], tests, buffer, grid, increment, count, rot
     if rotations is None:
         angles = torch.arange(count, dtype=torch.float64, device=tests.device) * increment
         rotations = torch.stack([f.rotations(angles) for f in fams])
-    # the lookup and the sweep (some 500 tensor operations) without autograd's bookkeeping: 4-8 %
-    # of a paper call. Nothing made in there leaves it: the results below are computed afresh from
+    # the lookup and the sweep (some 500 tensor operations) without autograd's bookkeeping: 3 % of
+    # a paper call (paper.py runs its grid and membership tests so too). Nothing made in there leaves it: the results below are computed afresh from
     # its hits (inference tensors must not reach a user, who may differentiate through a report)
     with torch.inference_mode():
         hits = _grid_hits(fams, tests, buffer, grid, increment, count, rotations)

@@ -9,7 +9,9 @@ Rules for callers: a scratch tensor is valid until the next request under the sa
 same thread, so it must never be returned, stored, or requested twice under one name while in
 use. Buffers above :data:`KEEP_BYTES` are not kept (fresh tensors: at that size the faults are a
 small share of the work); on other devices (the CUDA caching allocator already reuses memory)
-every request is a fresh tensor. A thread that ran discovery holds some 10-25 MiB of them
+every request is a fresh tensor. Buffers are made as plain tensors even when first requested
+inside ``torch.inference_mode`` (paper mode's test runs there), so that calls outside it can
+write into them. A thread that ran discovery holds some 10-25 MiB of them
 (:func:`held_bytes`); :func:`release` hands its own back.
 """
 

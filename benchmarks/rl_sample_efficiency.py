@@ -28,7 +28,10 @@ run again, so a killed benchmark resumes; ``--summarise`` only rebuilds the tabl
 the finished runs. The default ``OUT`` is ``benchmarks/results/rl_sample_efficiency/`` and is
 committed: the table's raw data travel with it, and a benchmark longer than one sitting resumes
 on another machine. Outputs: ``OUT/summary.md`` (also printed; it says how many of the planned
-runs have finished), ``OUT/summary.json``, ``OUT/curves_<env>.png`` (mean +- std over seeds).
+runs have finished), ``OUT/summary.json``, ``OUT/curves_<env>.png`` (mean +- std over seeds); a
+selection other than the default (``--envs``, ``--variants`` or ``--seeds`` given otherwise)
+writes ``summary_<envs>_<variants>[_<N>seeds].md`` and the like instead, so that a side run
+leaves the full table's files alone.
 ``--quick`` writes to ``runs/rl_sample_efficiency_quick/`` (not committed).
 """
 
@@ -278,7 +281,7 @@ def fmt_ratio(c: dict, s: dict, base: dict) -> str:
     return f"{mark}{c['ratio']:.2f} [{lo:.2f}, {hi:.2f}]"
 
 
-def summarise(out: Path, tasks: dict[str, Task], variants, quick: bool) -> str:
+def summarise(out: Path, tasks: dict[str, Task], variants, quick: bool, suffix: str = "") -> str:
     lines = [
         "# RL sample efficiency: plain vs equivariant vs augment (vs equivariant-matched)"
         + (" (--quick)" if quick else ""),
@@ -327,14 +330,14 @@ def summarise(out: Path, tasks: dict[str, Task], variants, quick: bool) -> str:
                 f"{s['reached']}/{s['runs']} | {fmt_steps(s, task.budget)} | {ratio} | "
                 f"{s['median_auc']:.1f} | {dauc} | {s['ms_per_step']:.2f} | {s['parameters']} |"
             )
-        plot_curves(out / f"curves_{env_id}.png", env_id, task, per)
+        plot_curves(out / f"curves_{env_id}{suffix}.png", env_id, task, per)
     planned = sum(t.seeds for t in tasks.values()) * len(variants)
     if done < planned:
         lines[1:1] = ["", f"**Partial: {done} of the {planned} planned runs have finished**; "
                       "the benchmark resumes where it stopped when run again.", ""]
     table = "\n".join(lines) + "\n"
-    (out / "summary.md").write_text(table)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    (out / f"summary{suffix}.md").write_text(table)
+    (out / f"summary{suffix}.json").write_text(json.dumps(summary, indent=2) + "\n")
     return table
 
 
@@ -388,9 +391,14 @@ def main(argv=None) -> None:
         for env_id in tasks:
             benchmark_group(out, env_id)
         run_all(out, tasks, args.variants, args.jobs)
-    table = summarise(out, tasks, args.variants, args.quick)
+    # a selection other than the default table (fewer envs, other variants, more seeds) writes its
+    # own summary files, not over the full table's
+    full = list(args.envs) == list(TASKS) and list(args.variants) == list(VARIANTS) and args.seeds is None
+    suffix = "" if full else "_" + "_".join(
+        ["+".join(args.envs), "+".join(args.variants)] + ([f"{args.seeds}seeds"] if args.seeds else []))
+    table = summarise(out, tasks, args.variants, args.quick, suffix)
     print("\n" + table)
-    print(f"runs, summary.md, summary.json and curves_<env>.png in {out}")
+    print(f"runs, summary{suffix}.md, summary{suffix}.json and curves_<env>{suffix}.png in {out}")
 
 
 if __name__ == "__main__":

@@ -176,12 +176,7 @@ def remembering(test: Callable[[torch.Tensor], torch.Tensor]) -> Callable[[torch
 
 def _verify(group: Group, test: Callable[[torch.Tensor], torch.Tensor], threshold: float, known: Group | None,
             strict: bool, batch: int = 8) -> bool:
-    if group.is_finite or known is None or known.is_finite or not group._same_axis(known):
-        els = group.elements if group.is_finite else group.discretize(_CHECK_ORDER).elements
-        if known is not None:  # only the elements the group built so far lacks need a test
-            els = els[~known._contains_all(els, atol=1e-6)]
-    else:  # both continuous about one axis: the new cosets' elements, built alone
-        els = group._coset_elements(_CHECK_ORDER, without=known)
+    els = group._lacking(known, _CHECK_ORDER)  # only what the group built so far lacks needs a test
     # in batches of `batch`, then twice, four times as many, ..., stopping at the first failure:
     # a wrong trial often closes to a large group, and a right one pays few calls
     start, size = 0, batch

@@ -130,11 +130,9 @@ class BallGrid:
         far = int(bound) + 1
         dtype = torch.uint8 if 2 * far <= 255 else torch.int16
         dims = shape.tolist()
+        strides = [math.prod(dims[i + 1 :]) for i in range(d)]
         occ = torch.full(dims, far, dtype=dtype, device=buffer.device)
-        flat = coords[:, 0] * math.prod(dims[1:])
-        for i in range(1, d):
-            flat.add_(coords[:, i], alpha=math.prod(dims[i + 1 :]))
-        occ.view(-1).index_fill_(0, flat, 0)  # (a tuple-of-coordinates index: 0.2 ms here)
+        occ.view(-1).index_fill_(0, _flat_index(coords.unbind(1), strides), 0)  # (tuple index: 0.2 ms here)
         span = range(-reach, reach + 1)
         sure = _lattice_min(occ, {k: (abs(k) + 1) ** 2 for k in span
                                   if (abs(k) + 1) ** 2 <= sure_bound}, far) <= int(sure_bound)
@@ -152,8 +150,7 @@ class BallGrid:
         # per axis, as Python numbers (shift, last cell, stride): scalar arithmetic on one
         # coordinate plane at a time is several times faster here than broadcasting (d,)-tensors
         self._scale = 1 / h
-        self._axes = [(float(-origin[i] / h), float(shape[i] - 1), float(torch.prod(shape[i + 1 :])))
-                      for i in range(d)]
+        self._axes = [(float(-origin[i] / h), float(dims[i] - 1), float(strides[i])) for i in range(d)]
 
     def classify(self, queries: torch.Tensor) -> torch.Tensor:
         """``(..., d) -> (...)`` uint8: :data:`HIT`, :data:`MISS`, or :data:`MAYBE` (check exactly)."""
@@ -265,10 +262,12 @@ class Columns:
                                     device=buffer.device)
         self.z_lo = float(lo[-1]) - 2 * reach
         self.z_span = float(hi[-1] - lo[-1]) + 4 * reach + 1.0
-        col = None  # the column of each point, one lateral axis at a time
-        for i in range(d - 1):
-            c = torch.floor((buffer[:, i] - float(self.origin[i])) / side).long()
-            col = c * int(self.strides[i]) if col is None else col.add_(c, alpha=int(self.strides[i]))
+        # per lateral axis as Python numbers (origin, lowest and highest query column kept, stride):
+        # the slab lookup's arithmetic on plain scalars and (M, 2 split + 1) tensors, one axis at a time
+        self._lateral = [(float(self.origin[i]), split, int(self.shape[i]) - 1 - split, int(self.strides[i]))
+                         for i in range(d - 1)]
+        col = _flat_index([torch.floor((buffer[:, i] - origin) / side).long()
+                           for i, (origin, *_) in enumerate(self._lateral)], [a[3] for a in self._lateral])
         z = buffer[:, -1].double() - self.z_lo
         # slabs by table, not bisection: each column's z range cut into `buckets` equal slices,
         # start[c * buckets + s] = the first sorted point of column c at or above slice s. A slab
@@ -290,10 +289,6 @@ class Columns:
         self.points = buffer.index_select(0, self.order)
         self.planes = self.points.T.contiguous()  # (d, N): a coordinate gathers contiguously
         self.offsets = _neighbour_offsets(d - 1, split, str(buffer.device))
-        # per lateral axis as Python numbers (origin, lowest and highest query column kept): the
-        # slab lookup's arithmetic on plain scalars and (M, 2 split + 1) tensors, one axis at a time
-        self._lateral = [(float(self.origin[i]), split, int(self.shape[i]) - 1 - split, int(self.strides[i]))
-                         for i in range(d - 1)]
         self._steps = _column_steps(split, buffer.dtype, str(buffer.device))
 
     def sq_distance(self, planes: torch.Tensor, qi: torch.Tensor, bi: torch.Tensor) -> torch.Tensor:
@@ -375,6 +370,14 @@ class Columns:
         lengths = (hi - lo) * valid.reshape(-1)
         owner = torch.arange(q.shape[0], device=q.device).repeat_interleave(cols.shape[1])
         yield from segment_pairs(owner, lo, lengths, reuse=reuse)
+
+
+def _flat_index(coords, strides) -> torch.Tensor:
+    """``sum_i coords[i] * strides[i]`` for integer coordinate tensors and plain-int strides."""
+    flat = coords[0] * strides[0]
+    for c, stride in zip(coords[1:], strides[1:]):
+        flat.add_(c, alpha=stride)
+    return flat
 
 
 @functools.lru_cache(maxsize=16)

@@ -149,11 +149,11 @@ def sort_ids(ids: torch.Tensor, size: int) -> torch.Tensor:
     """The order sorting the integer ``ids`` (each ``< size``) of a 1-D tensor, ties in any order;
     on the CPU by numpy's radix sort over 16-bit digits (one or two passes: 8x faster than a
     quicksort of the same keys as floats on 7500 points)."""
+    if size <= 1 << 16:
+        return sort_small(ids)
     if ids.device.type != "cpu":
         return torch.sort(ids).indices
     a = ids.numpy()
-    if size <= 1 << 16:
-        return torch.from_numpy(np.argsort(a.astype(np.uint16), kind="stable"))
     if size > 1 << 32:
         return torch.from_numpy(np.argsort(a, kind="stable"))
     order = np.argsort((a & 0xFFFF).astype(np.uint16), kind="stable")  # low digit first, then

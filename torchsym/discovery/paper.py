@@ -66,17 +66,21 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
     eye = torch.eye(d, dtype=torch.float64, device=pts.device)
     axes = [None] if d == 2 else [eye[i] for i in range(3)]
     buf = pts.to(dtype)
+    # the grid and every membership query run without autograd's bookkeeping (see
+    # scoring.grid_families); only plain tensors computed from their answers leave
     try:
-        # the grid and every membership query below run without autograd's bookkeeping (see
-        # scoring.grid_families); only plain tensors computed from their answers leave
         with torch.inference_mode():
             grid = BallGrid(buf, eps)
-        within = grid.hits
+        member = grid.hits
     except ValueError:  # epsilon tiny next to the buffer's extent: scan directly
         grid = None
 
-        def within(q):
+        def member(q):
             return scaled_nn_distance(q, buf, eps) <= 1
+
+    def within(q):
+        with torch.inference_mode():
+            return member(q)
     results, fams, tests = [], [], []
     for axis in axes:
         label = "" if axis is None else " about " + "xyz"[int(axis.argmax())]
@@ -93,9 +97,7 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
     flips, described = _coordinate_flips(d)
     tests = torch.stack([draw() for _ in range(d)])  # fresh draws per candidate, (d, T, d)
     moved = torch.einsum("kij,ktj->kti", flips.to(dtype).to(pts.device), tests.to(dtype))
-    with torch.inference_mode():
-        hit = within(moved)
-    conf = hit.double().mean(dim=1)  # outside inference mode: the report keeps it
+    conf = within(moved).double().mean(dim=1)  # outside inference mode: the report keeps it
     names = (["reflection over the y-axis (x -> -x)", "reflection over the x-axis (y -> -y)"] if d == 2 else
              ["reflection over plane yoz (x -> -x)", "reflection over plane xoz (y -> -y)",
               "reflection over plane xoy (z -> -z)"])
@@ -111,10 +113,8 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
 
     @remembering
     def test(mats):
-        with torch.inference_mode():
-            moved = torch.einsum("kij,tj->kti", mats.to(dtype).to(pts.device), test_pts.to(dtype))
-            hit = within(moved)
-        return hit.double().mean(dim=1).cpu()
+        moved = torch.einsum("kij,tj->kti", mats.to(dtype).to(pts.device), test_pts.to(dtype))
+        return within(moved).double().mean(dim=1).cpu()
 
     reps, conts = representatives(results)
     mats = torch.stack([m for m, _, _ in reps]) if reps else torch.zeros(0, d, d, dtype=torch.float64)

@@ -879,6 +879,15 @@ class Group:
             return self
         return Group._finite(self._coset_elements(n))
 
+    def _lacking(self, known: Group | None, n: int) -> torch.Tensor:
+        """The elements of this group (of ``discretize(n)`` if continuous) that ``known``, a
+        subgroup built so far, does not hold: of a continuous group over a continuous one about
+        the same axis, only the new cosets' elements are built; otherwise tested one by one."""
+        if not self.is_finite and known is not None and not known.is_finite and self._same_axis(known):
+            return self._coset_elements(n, without=known)
+        els = self._elements if self.is_finite else self.discretize(n)._elements
+        return els if known is None else els[~known._contains_all(els, atol=1e-6)]
+
     def _coset_elements(self, n: int, without: Group | None = None) -> torch.Tensor:
         """:meth:`discretize`'s elements, less the cosets that ``without`` (a continuous group
         about the same axis) holds already: only those of this group's coset types it lacks."""

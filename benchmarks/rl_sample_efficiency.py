@@ -10,7 +10,9 @@ on the plain agent only) is trained for a fixed step budget from each seed. A fo
 widths times ``sqrt(|G|)``, about plain's parameter count (at equal widths an equivariant layer
 has ``1/|G|`` of plain's coefficients). A control, ``plain-wide`` (run only when named in
 ``--variants``), is the plain agent at those widths: it tells a gain of the symmetry from a gain
-of the width. Measured per run:
+of the width. ``canonical`` is the plain agent on canonical observations (a frame of the group,
+:mod:`torchsym.nn.canonical`): its group is the continuous one where discovery finds one and the
+dynamics confirm its discretisation (Reacher: O(2); ``groups/<env>.frame.json``). Measured per run:
 
 * steps until the evaluation return (mean over the evaluation episodes, deterministic policy)
   first reaches the threshold; a run that never does is *censored* at the budget;
@@ -60,6 +62,8 @@ AGENTS = {  # benchmark variant -> (train()'s agent, extra hyper-parameters)
     # a capacity control: plain networks at equivariant-matched's widths (so about |G| times
     # plain's parameters); does the matched agent gain from the symmetry or from the width?
     "plain-wide": ("plain", {"width": "matched"}),
+    # the plain networks on canonical observations (a frame of the group: O(2) itself on Reacher)
+    "canonical": ("canonical", {}),
 }
 CONTROLS = ("plain-wide",)
 """Variants run only when named (``--variants plain-wide``); summaries list them where they ran."""
@@ -104,7 +108,7 @@ def run_one(out: str, env_id: str, variant: str, seed: int, task: dict) -> dict:
         shutil.rmtree(folder)
     from torchsym import Group
 
-    group = Group.load(group_path(Path(out), env_id))
+    group = Group.load((frame_group_path if variant == "canonical" else group_path)(Path(out), env_id))
     agent, extra = AGENTS[variant]
     if extra.get("width") == "matched":  # the plain agent at the matched widths
         from torchsym.rl import DEFAULTS
@@ -171,6 +175,30 @@ def benchmark_group(out: Path, env_id: str):
     print(f"{env_id}: {how}; dynamics check confirms {confirmed.name} (order {confirmed.order})",
           flush=True)
     return confirmed
+
+
+def frame_group_path(out: Path, env_id: str) -> Path:
+    return out / "groups" / f"{env_id}.frame.json"
+
+
+def frame_group(out: Path, env_id: str):
+    """The ``canonical`` agent's group: the continuous group discovery finds where the dynamics
+    check confirms the whole of its discretisation (Reacher: O(2), whose frame needs no
+    discretising), else :func:`benchmark_group`'s."""
+    import torchsym
+
+    path = frame_group_path(out, env_id)
+    if path.exists():
+        return torchsym.Group.load(path)
+    group = confirmed = benchmark_group(out, env_id)
+    if env_id != "CartPole-v1":
+        source = "kinematics" if env_id == "Reacher-v5" else "explore"
+        found = torchsym.discover(env_id, source=source, seed=0, progress=False).group
+        if not found.is_finite and found.discretize(8) == confirmed:
+            group = found
+    group.save(path)
+    print(f"{env_id}: the canonical agent's frame uses {group.name}", flush=True)
+    return group
 
 
 def load_result(out: Path, env_id: str, variant: str, seed: int, task: Task) -> dict | None:
@@ -325,8 +353,12 @@ def summarise(out: Path, tasks: dict[str, Task], variants, quick: bool, suffix: 
             summary[env_id][v] = row
             gp = group_path(out, env_id)
             gname = json.loads(gp.read_text()).get("name", "?") if gp.exists() else "?"
+            fp = frame_group_path(out, env_id)
+            label = v
+            if v == "canonical" and fp.exists() and (fname := json.loads(fp.read_text()).get("name")) != gname:
+                label = f"{v} ({fname})"
             lines.append(
-                f"| {env_id} ({gname}; thr {task.threshold:g}, budget {task.budget}) | {v} | "
+                f"| {env_id} ({gname}; thr {task.threshold:g}, budget {task.budget}) | {label} | "
                 f"{s['reached']}/{s['runs']} | {fmt_steps(s, task.budget)} | {ratio} | "
                 f"{s['median_auc']:.1f} | {dauc} | {s['ms_per_step']:.2f} | {s['parameters']} |"
             )
@@ -390,6 +422,8 @@ def main(argv=None) -> None:
     if not args.summarise:
         for env_id in tasks:
             benchmark_group(out, env_id)
+            if "canonical" in args.variants:
+                frame_group(out, env_id)
         run_all(out, tasks, args.variants, args.jobs)
     # a selection other than the default table (fewer envs, other variants, more seeds) writes its
     # own summary files, not over the full table's

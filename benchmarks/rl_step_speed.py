@@ -23,16 +23,18 @@ import argparse
 import warnings
 
 import numpy as np
-from rl_sample_efficiency import AGENTS, RESULTS, VARIANTS, group_path
+from rl_sample_efficiency import AGENTS, RESULTS, VARIANTS, frame_group_path, group_path
 
 ENVS = ("InvertedPendulum-v5", "CartPole-v1", "Reacher-v5")
 
 
-def benchmark_group(env_id: str):
+def benchmark_group(env_id: str, variant: str = "plain"):
+    """The sample-efficiency benchmark's group of ``variant`` (the canonical agent's frame may use
+    a continuous one), else the spec's."""
     from torchsym import Group
     from torchsym.envs.specs import get_spec
 
-    path = group_path(RESULTS, env_id)
+    path = (frame_group_path if variant == "canonical" else group_path)(RESULTS, env_id)
     if path.exists():
         return Group.load(path)
     group = get_spec(env_id).default_group()
@@ -43,7 +45,7 @@ def measure(env_id: str, repeats: int, steps: int) -> tuple[dict, dict]:
     """``(wall ms/step, CPU ms/step)``, each ``{variant: [one per repeat]}``."""
     from torchsym.rl import train
 
-    group = benchmark_group(env_id)
+    groups = {v: benchmark_group(env_id, v) for v in VARIANTS}
     ms: dict[str, list[float]] = {v: [] for v in VARIANTS}
     cpu: dict[str, list[float]] = {v: [] for v in VARIANTS}
     for r in range(repeats):
@@ -51,7 +53,7 @@ def measure(env_id: str, repeats: int, steps: int) -> tuple[dict, dict]:
             agent, extra = AGENTS[v]
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)  # the pendulum's approximate mirror
-                result = train(env_id, agent, steps=steps, seed=r, group=group, eval_every=steps,
+                result = train(env_id, agent, steps=steps, seed=r, group=groups[v], eval_every=steps,
                                eval_episodes=1, progress=False, learning_starts=200, **extra)
             ms[v].append(result.ms_per_step)
             cpu[v].append(result.cpu_ms_per_step)

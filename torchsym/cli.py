@@ -146,7 +146,7 @@ def _train(args) -> int:
             if not path.exists():
                 raise SystemExit(f"torchsym: error: no such group file: {path}")
             group = Group.load(path)
-            if not group.is_finite:
+            if not group.is_finite and args.agent != "canonical":  # a frame can use it as it is
                 group = group.discretize(args.discretize)
         result = train(args.env_id, args.agent, steps=args.steps, seed=args.seed, out=out,
                        group=group, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
@@ -204,7 +204,8 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--source", choices=("explore", "kinematics"), default="explore",
                    help="buffer for --group discover (default explore)")
     v.add_argument("--discretize", type=int, default=8,
-                   help="a continuous group is replaced by this many rotations (and mirrors), default 8")
+                   help="a continuous group is replaced by this many rotations (and mirrors), "
+                        "default 8 (the canonical agent keeps it continuous)")
     v.add_argument("--states", type=int, default=32, help="sampled start states (default 32)")
     v.add_argument("--horizon", type=int, default=10, help="steps per rollout (default 10)")
     v.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
@@ -216,15 +217,17 @@ def build_parser() -> argparse.ArgumentParser:
     t = sub.add_parser("train", help="train SAC (Box actions) or DQN (CartPole) with or without the symmetry",
                        description="One seeded run; the same hyper-parameters for every --agent.")
     t.add_argument("env_id", metavar="ENV_ID", help="InvertedPendulum-v5, CartPole-v1 or Reacher-v5")
-    t.add_argument("--agent", choices=("equivariant", "plain", "augment"), default="equivariant",
-                   help="equivariant networks (default), plain MLPs, or plain MLPs trained on "
-                        "replay batches mapped by random group elements")
+    t.add_argument("--agent", choices=("equivariant", "plain", "augment", "canonical"), default="equivariant",
+                   help="equivariant networks (default), plain MLPs, plain MLPs trained on "
+                        "replay batches mapped by random group elements, or plain MLPs on "
+                        "canonical observations (a frame of the group, continuous ones included)")
     t.add_argument("--steps", type=int, default=20_000, help="environment steps (default 20000)")
     t.add_argument("--seed", type=int, default=0, help="seed of the whole run (default 0)")
     t.add_argument("--group", default=None,
                    help="a group.json (from `torchsym discover --out`); default: the env spec's group")
     t.add_argument("--discretize", type=int, default=8,
-                   help="a continuous group is replaced by this many rotations (and mirrors), default 8")
+                   help="a continuous group is replaced by this many rotations (and mirrors), "
+                        "default 8 (the canonical agent keeps it continuous)")
     t.add_argument("--eval-every", type=int, default=1000, help="steps between evaluations (default 1000)")
     t.add_argument("--eval-episodes", type=int, default=10, help="episodes per evaluation (default 10)")
     t.add_argument("--quiet", action="store_true", help="no progress bar")

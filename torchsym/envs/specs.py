@@ -279,6 +279,11 @@ class EnvSymmetrySpec:
         flatten: whether the observation is a Dict flattened by ``FlattenObservation``.
         notes: caveats (approximate kinds, modelling choices).
         no_state_reason: why ``state_fields`` is ``None`` (shown by :func:`torchsym.verify`).
+        frame: observation field names for a canonicalising frame (:meth:`frame_for`): for a
+            planar rotation group, the planar vector turned onto the ``+x`` axis, then (O(2)) the
+            field whose component across that axis decides the mirror; for a finite group, the
+            field along a seeded direction within which a frame element makes the observation reach farthest. ``None``:
+            a seeded generic direction (finite groups only).
     """
 
     env_id: str
@@ -295,6 +300,7 @@ class EnvSymmetrySpec:
     flatten: bool = False
     notes: str = ""
     no_state_reason: str = "its state cannot be mirrored"
+    frame: tuple[str, ...] | None = None
     _offset: np.ndarray | None = field(default=None, repr=False)
     _reps: dict = field(default_factory=dict, repr=False)
 
@@ -313,6 +319,11 @@ class EnvSymmetrySpec:
             if f.positional and f.kind.name != "vector":
                 raise ValueError(f"{self.env_id} spec: positional field {f.name!r} must be a "
                                  f"vector, got {f.kind.name}")
+        names = {f.name for f in self.obs_fields}
+        for name in self.frame or ():
+            if name not in names:
+                raise ValueError(f"{self.env_id} spec: frame field {name!r} is not an observation "
+                                 f"field; fields: {sorted(names)}")
 
     @property
     def discrete(self) -> bool:
@@ -348,6 +359,76 @@ class EnvSymmetrySpec:
         except ValueError as exc:
             raise ValueError(f"{self.env_id} spec: the action permutation is not a "
                              f"representation of {group.name}: {exc}") from None
+
+    def element_matrix(self, g, what: str = "observation") -> torch.Tensor:
+        """``rho(g)`` on the observation (``what="observation"``) or the Box action
+        (``"action"``) for any orthogonal ``(dim, dim)`` element ``g``, not only one of a finite
+        group (a frame of a continuous group needs them). ``ValueError`` naming a field that
+        cannot transform under ``g``."""
+        fields, size = {"observation": (self.obs_fields, self.obs_size),
+                        "action": (self.act_fields, self.act_size)}.get(what, (None, None))
+        if size is None:
+            raise ValueError(f"what must be 'observation' or 'action', got {what!r}")
+        if fields is None:
+            raise ValueError(f"{self.env_id} has Discrete actions: they have no action matrix")
+        g = torch.as_tensor(g, dtype=_DTYPE)
+        if g.shape != (self.dim, self.dim):
+            raise ValueError(f"g must be a ({self.dim}, {self.dim}) matrix, got shape {tuple(g.shape)}")
+        out = torch.zeros(size, size, dtype=_DTYPE)
+        for f in fields:
+            idx = torch.tensor(f.indices)
+            out[idx[:, None], idx[None, :]] = _field_matrices(f, g[None], what, self.env_id)[0]
+        return out
+
+    def _field(self, name: str) -> Field:
+        return next(f for f in self.obs_fields if f.name == name)
+
+    def frame_for(self, group: Group):
+        """A canonicalising frame of ``group`` (:mod:`torchsym.nn.canonical`) on the centred
+        observation: :class:`~torchsym.nn.canonical.PlanarFrame` for SO(2) / O(2) (it needs
+        :attr:`frame`), :class:`~torchsym.nn.canonical.FiniteFrame` for a finite group."""
+        from torchsym.nn.canonical import FiniteFrame, PlanarFrame
+
+        if not isinstance(group, Group):
+            raise TypeError(f"group must be a torchsym Group, got {type(group).__name__}")
+        if group.dim != self.dim:
+            raise ValueError(f"group {group.name} acts in {group.dim}-D, but the {self.env_id} "
+                             f"workspace is {self.dim}-D")
+        if not group.is_finite:
+            if group.dim != 2:
+                raise ValueError(f"a frame of the continuous 3-D group {group.name} is not supported; "
+                                 "discretize it first (group.discretize(n)) for a finite frame")
+            if self.discrete:
+                raise ValueError(f"{self.env_id} has Discrete actions: a continuous group cannot "
+                                 "permute them; discretize the group first")
+            if not self.frame:
+                raise ValueError(f"{self.env_id} spec names no frame field: a planar frame needs "
+                                 "the vector it turns onto the x-axis (EnvSymmetrySpec.frame)")
+            ref = self._field(self.frame[0])
+            if ref.kind.name not in ("vector", "planar_vector"):
+                raise ValueError(f"{self.env_id} spec: frame field {ref.name!r} must be a vector, "
+                                 f"got {ref.kind.name}")
+            mirror = group.name == "O(2)"
+            hand = None
+            if mirror:
+                if len(self.frame) < 2:
+                    raise ValueError(f"{self.env_id} spec: O(2) needs a second frame field, whose "
+                                     "component across the reference axis picks the mirror")
+                hand = self._field(self.frame[1]).indices[1]
+            return PlanarFrame(lambda g: self.element_matrix(g), self.obs_size, ref.indices[:2],
+                               lambda g: self.element_matrix(g, "action"), self.act_size,
+                               mirror=mirror, handedness=hand)
+        obs_rep, act_rep = self.representations(group)
+        direction = None
+        if self.frame:  # a generic direction within the frame field (seeded): no two elements tie
+            idx = list(self._field(self.frame[0]).indices)
+            w = torch.randn(len(idx), generator=torch.Generator().manual_seed(0), dtype=_DTYPE)
+            direction = torch.zeros(self.obs_size, dtype=_DTYPE)
+            direction[idx] = w.abs() if len(idx) == 1 else w
+        if self.discrete:
+            perms = act_rep.matrices.argmax(1)  # column i holds action i's image
+            return FiniteFrame(obs_rep.matrices, act_permutations=perms, direction=direction)
+        return FiniteFrame(obs_rep.matrices, act_matrices=act_rep.matrices, direction=direction)
 
     def representations(self, group: Group) -> tuple[Representation, Representation]:
         """``(obs_rep, act_rep)`` of ``group``; ``ValueError`` naming the field that fails.
@@ -478,7 +559,7 @@ def _cartpole() -> EnvSymmetrySpec:
     return EnvSymmetrySpec(
         "CartPole-v1", 2, fields, 4, act_size=2,
         action_permutation=lambda g: [0, 1] if g[0, 0] > 0 else [1, 0],
-        state_fields=fields, state_size=4, default_group_fn=_mirror_x,
+        state_fields=fields, state_size=4, default_group_fn=_mirror_x, frame=("pole angle",),
         notes="workspace (cart x, cos pole angle) as for InvertedPendulum; push left <-> right",
     )
 
@@ -488,7 +569,7 @@ def _inverted_pendulum() -> EnvSymmetrySpec:
     return EnvSymmetrySpec(
         "InvertedPendulum-v5", 2, fields, 4, act_size=1,
         act_fields=(_f("slider force", 0, component(0), 2),),
-        state_fields=fields, state_size=4, default_group_fn=_mirror_x,
+        state_fields=fields, state_size=4, default_group_fn=_mirror_x, frame=("pole angle",),
         notes="the pole is modelled tilted by ~1.7 mrad (fromto 0 0 0 0.001 0 0.6): the mirror "
               "is approximate",
     )
@@ -515,6 +596,7 @@ def _reacher() -> EnvSymmetrySpec:
         act_fields=(_f("joint torques", 0, pseudo_scalar(2), 2),),
         state_fields=state, state_size=8,
         default_group_fn=lambda: Group.o2().discretize(8),
+        frame=("link 0 direction (cos q0, sin q0)", "target xy"),
         notes="the arm's base is the workspace origin; O(2) is exact, D8 is its discretisation",
     )
 

@@ -8,6 +8,8 @@
 * ``linear.py``: :class:`EquivariantLinear`, exportable to ``nn.Linear``.
 * ``mlp.py``: :class:`EquivariantMLP`, regular-representation hidden channels.
 * ``checks.py``: :func:`check_equivariance`, the public test helper.
+* ``canonical.py``: frames (:class:`PlanarFrame` for SO(2) / O(2), :class:`FiniteFrame`):
+  equivariance by canonicalising the input of a plain network instead of sharing weights.
 """
 
 from torchsym.nn.basis import (
@@ -17,6 +19,7 @@ from torchsym.nn.basis import (
     hom_dimension,
     invariant_basis,
 )
+from torchsym.nn.canonical import FiniteFrame, Frame, PlanarFrame
 from torchsym.nn.checks import check_equivariance
 from torchsym.nn.linear import TORCH_INIT_GAIN, EquivariantLinear
 from torchsym.nn.mlp import EquivariantMLP
@@ -25,6 +28,9 @@ __all__ = [
     "TORCH_INIT_GAIN",
     "EquivariantLinear",
     "EquivariantMLP",
+    "FiniteFrame",
+    "Frame",
+    "PlanarFrame",
     "check_equivariance",
     "clear_basis_cache",
     "equivariant_basis",

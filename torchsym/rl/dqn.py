@@ -1,4 +1,4 @@
-"""Double DQN (van Hasselt et al. 2016) with a plain, equivariant or augmenting variant.
+"""Double DQN (van Hasselt et al. 2016): plain, equivariant, augmenting or canonicalising.
 
 One update on a batch :math:`(s, a, r, s', d)`, online network :math:`Q`, target :math:`\\bar Q`:
 
@@ -11,7 +11,8 @@ with :math:`\\bar Q \\leftarrow Q` every ``target_every`` updates and
 
 Variants (same hyper-parameters): ``plain`` (an MLP), ``equivariant``
 (:class:`~torchsym.models.EquivariantQNetwork`, :math:`Q(g \\cdot s) = P(g)\\, Q(s)`), ``augment``
-(the MLP, each sampled batch mapped by random group elements, :mod:`torchsym.rl.augment`).
+(the MLP, each sampled batch mapped by random group elements, :mod:`torchsym.rl.augment`),
+``canonical`` (the MLP on canonical observations, :class:`~torchsym.models.CanonicalQNetwork`).
 Observations are centred by the symmetry origin before the network in all variants.
 """
 
@@ -26,9 +27,10 @@ import torch.nn.functional as F
 from torch import nn
 
 from torchsym.groups.representations import Representation
-from torchsym.models import EquivariantQNetwork
+from torchsym.models import CanonicalQNetwork, EquivariantQNetwork
+from torchsym.nn.canonical import Frame
 from torchsym.rl.augment import Augmenter
-from torchsym.rl.networks import VARIANTS, mlp, variant_widths
+from torchsym.rl.networks import VARIANTS, check_frame, mlp, variant_widths
 from torchsym.rl.replay import Batch
 
 __all__ = ["DQN", "DQNConfig"]
@@ -81,6 +83,8 @@ class DQN:
         offset: ``(d_obs,)`` symmetry origin (``None``: zeros).
         seed: seeds the exploration and augmentation generators (network init uses torch's
             global generator: seed it before).
+        frame: the ``canonical`` variant's :class:`~torchsym.nn.canonical.Frame` on centred
+            observations, with permuted actions (``EnvSymmetrySpec.frame_for``).
 
     Methods take numpy observations ``(d_obs,)`` and give integer actions.
     """
@@ -93,9 +97,11 @@ class DQN:
         config: DQNConfig | None = None,
         offset=None,
         seed: int = 0,
+        frame: Frame | None = None,
     ):
         if variant not in VARIANTS:
             raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+        check_frame(variant, frame, obs_rep.size)
         self.variant = variant
         self.config = cfg = config or DQNConfig()
         group = obs_rep.group
@@ -103,6 +109,8 @@ class DQN:
         hidden = variant_widths(cfg.hidden, group.order, variant, cfg.equivariant_width)
         if variant == "equivariant":
             self.q = EquivariantQNetwork(group, obs_rep, act_rep, hidden)
+        elif variant == "canonical":
+            self.q = CanonicalQNetwork(frame, mlp(obs_rep.size, self.n_actions, hidden))
         else:
             self.q = mlp(obs_rep.size, self.n_actions, hidden)
         # Never trained: eval mode, so an equivariant target expands its weights once per copy.

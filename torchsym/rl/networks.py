@@ -25,15 +25,31 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-__all__ = ["VARIANTS", "WIDTHS", "PlainActor", "PlainCritic", "check_width_rule", "hidden_widths", "mlp",
-           "variant_widths"]
+from torchsym.nn.canonical import Frame
 
-VARIANTS = ("plain", "equivariant", "augment")
-"""The agent variants: plain networks, equivariant networks, plain networks + augmentation."""
+__all__ = ["VARIANTS", "WIDTHS", "PlainActor", "PlainCritic", "check_frame", "check_width_rule", "hidden_widths",
+           "mlp", "variant_widths"]
+
+VARIANTS = ("plain", "equivariant", "augment", "canonical")
+"""The agent variants: plain networks, equivariant networks (weight sharing), plain networks +
+augmentation, plain networks on canonical observations (a frame, :mod:`torchsym.nn.canonical`)."""
 
 
 WIDTHS = ("same", "matched")
 """Width rules of the equivariant networks (``equivariant_width`` of the agent configs)."""
+
+
+def check_frame(variant: str, frame, obs_size: int) -> None:
+    """The ``canonical`` variant needs a frame on the observation; the others take none."""
+    if variant != "canonical":
+        if frame is not None:
+            raise ValueError(f"frame is for variant='canonical', got it with variant={variant!r}")
+        return
+    if not isinstance(frame, Frame):
+        raise ValueError("variant='canonical' needs frame=, a torchsym.nn.canonical.Frame "
+                         f"(EnvSymmetrySpec.frame_for(group)), got {type(frame).__name__}")
+    if frame.obs_size != obs_size:
+        raise ValueError(f"frame acts on {frame.obs_size} observation features, obs_rep on {obs_size}")
 
 
 def check_width_rule(rule) -> None:

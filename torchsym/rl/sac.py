@@ -1,4 +1,4 @@
-"""Soft actor-critic (Haarnoja et al. 2018) with a plain, equivariant or augmenting variant.
+"""Soft actor-critic (Haarnoja et al. 2018): plain, equivariant, augmenting or canonicalising.
 
 One update on a batch :math:`(s, a, r, s', d)`, with :math:`\\tilde a \\sim \\pi(\\cdot|s)`,
 :math:`\\tilde a' \\sim \\pi(\\cdot|s')` and temperature :math:`\\alpha`:
@@ -21,7 +21,9 @@ with target critics :math:`\\bar Q_i \\leftarrow (1-\\tau) \\bar Q_i + \\tau Q_i
 Variants (same hyper-parameters): ``plain`` (MLPs), ``equivariant``
 (:class:`~torchsym.models.EquivariantActor` and :class:`~torchsym.models.EquivariantCritic`),
 ``augment`` (MLPs, each sampled batch mapped by random group elements,
-:mod:`torchsym.rl.augment`). Observations are centred by the symmetry origin before every network
+:mod:`torchsym.rl.augment`), ``canonical`` (the plain MLPs on canonical observations:
+:class:`~torchsym.models.CanonicalActor` and :class:`~torchsym.models.CanonicalCritic` with a
+frame, which may be one of a continuous group). Observations are centred by the symmetry origin before every network
 in all variants, so the variants differ only by the network or the augmentation.
 """
 
@@ -37,9 +39,10 @@ import torch.nn.functional as F
 from torch import nn
 
 from torchsym.groups.representations import Representation
-from torchsym.models import EquivariantActor, EquivariantCritic
+from torchsym.models import CanonicalActor, CanonicalCritic, EquivariantActor, EquivariantCritic
+from torchsym.nn.canonical import Frame
 from torchsym.rl.augment import Augmenter
-from torchsym.rl.networks import VARIANTS, PlainActor, PlainCritic, variant_widths
+from torchsym.rl.networks import VARIANTS, PlainActor, PlainCritic, check_frame, variant_widths
 from torchsym.rl.replay import Batch
 
 __all__ = ["SAC", "SACConfig", "squashed_sample"]
@@ -90,7 +93,8 @@ def squashed_sample(
     return scale * torch.tanh(u) + shift, (gauss - log_jac).sum(-1)
 
 
-def _check_squash_equivariant(act_rep: Representation, scale: torch.Tensor, shift: torch.Tensor):
+def _check_squash_equivariant(act_rep: Representation, scale: torch.Tensor, shift: torch.Tensor,
+                              variant: str = "equivariant"):
     """ValueError unless :math:`a = c \\odot \\tanh(u) + m` commutes with every rho_act(g)."""
     m = act_rep.matrices
     signed_perm = bool((m.abs().sum(1) == 1).all() and (m.abs().sum(2) == 1).all()) and bool(
@@ -98,14 +102,14 @@ def _check_squash_equivariant(act_rep: Representation, scale: torch.Tensor, shif
     )
     if not signed_perm:
         raise ValueError(
-            f"agent='equivariant' needs act_rep ({act_rep.name}) to be a signed permutation "
+            f"agent={variant!r} needs act_rep ({act_rep.name}) to be a signed permutation "
             "representation: the tanh squash commutes only with signed permutations"
         )
     s, c = scale.double(), shift.double()
     if not (torch.allclose(m.abs() @ s, s.expand(m.shape[0], -1), atol=1e-6)
             and torch.allclose(m @ c, c.expand(m.shape[0], -1), atol=1e-6)):
         raise ValueError(
-            f"agent='equivariant' needs action bounds that act_rep maps onto themselves, got "
+            f"agent={variant!r} needs action bounds that act_rep maps onto themselves, got "
             f"low={(c - s).tolist()}, high={(c + s).tolist()} (use symmetric bounds)"
         )
 
@@ -122,6 +126,8 @@ class SAC:
         offset: ``(d_obs,)`` symmetry origin (``None``: zeros).
         seed: seeds the augmentation generator (network init and sampling use torch's global
             generator: seed it before).
+        frame: the ``canonical`` variant's :class:`~torchsym.nn.canonical.Frame` on centred
+            observations (``EnvSymmetrySpec.frame_for``); other variants take none.
 
     Methods take numpy observations ``(d_obs,)`` and give numpy actions ``(d_act,)``.
     """
@@ -136,9 +142,11 @@ class SAC:
         config: SACConfig | None = None,
         offset=None,
         seed: int = 0,
+        frame: Frame | None = None,
     ):
         if variant not in VARIANTS:
             raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+        check_frame(variant, frame, obs_rep.size)
         self.variant = variant
         self.config = cfg = config or SACConfig()
         low = torch.as_tensor(np.asarray(low, dtype=np.float32))
@@ -154,6 +162,12 @@ class SAC:
             )
             self.critics = nn.ModuleList(
                 [EquivariantCritic(group, obs_rep, act_rep, hidden) for _ in range(2)]
+            )
+        elif variant == "canonical":
+            _check_squash_equivariant(act_rep, self.scale, self.shift, variant)
+            self.actor = CanonicalActor(frame, PlainActor(d_obs, d_act, hidden, cfg.log_std_bounds))
+            self.critics = nn.ModuleList(
+                [CanonicalCritic(frame, PlainCritic(d_obs, d_act, hidden)) for _ in range(2)]
             )
         else:
             self.actor = PlainActor(d_obs, d_act, hidden, cfg.log_std_bounds)

@@ -35,10 +35,15 @@ from torchsym.rl.replay import ReplayBuffer
 from torchsym.rl.rollout import EnvLoop, evaluate
 from torchsym.rl.sac import SAC, SACConfig
 
-__all__ = ["DEFAULTS", "EVAL_SEED", "TrainResult", "train"]
+__all__ = ["CONTINUOUS_CHECK", "DEFAULTS", "EVAL_SEED", "TrainResult", "train"]
 
 EVAL_SEED = 1_000_000
 """Offset of the evaluation environment's seeds (away from the training seeds)."""
+
+CONTINUOUS_CHECK = 8
+"""A continuous group given to the ``canonical`` agent is discretised with ``n = 8`` (D8 for
+O(2)) for its representations (sizes, hidden-width rounding) and the dynamics check; its frame
+uses the continuous group itself."""
 
 DEFAULTS: dict[str, dict] = {
     # Tuned on the plain agent only, used by every variant. Plain, seeds 0-1 (0-3 for CartPole),
@@ -171,16 +176,18 @@ def train(
     Args:
         env_id: a gymnasium id with a symmetry spec (``"InvertedPendulum-v5"``,
             ``"CartPole-v1"``, ``"Reacher-v5"``, ...).
-        agent: ``"plain"``, ``"equivariant"`` or ``"augment"`` (see :mod:`torchsym.rl.sac`).
+        agent: ``"plain"``, ``"equivariant"``, ``"augment"`` or ``"canonical"`` (see
+            :mod:`torchsym.rl.sac`).
         steps: environment steps.
         seed: seed of everything in the run (see the module docstring).
         out: a new (or empty) folder for ``log.csv`` (one row per evaluation, flushed) and
             ``config.json``; ``None`` writes nothing.
-        group: the symmetry group (default ``spec.default_group()``).
+        group: the symmetry group (default ``spec.default_group()``); finite, except for the
+            ``canonical`` agent, whose frame may be one of SO(2) or O(2) (see :data:`CONTINUOUS_CHECK`).
         eval_every: steps between evaluations (also one at step 0 and one at the end).
         eval_episodes: episodes per evaluation (deterministic policy, separate environment).
         progress: show a tqdm progress bar.
-        check_dynamics: for the ``equivariant`` and ``augment`` agents, check the group
+        check_dynamics: for every agent but ``plain``, check the group
             against the simulator first (:func:`torchsym.verify`, 8 states, horizon 5) and
             raise ``ValueError`` if the dynamics contradict an element; an approximate
             element gives a ``UserWarning``. Skipped for envs whose state cannot be set.
@@ -203,11 +210,15 @@ def train(
     spec = _get_spec(env_id)
     cfg = _config(bool(spec.discrete), env_id, hparams)
     group = spec.default_group() if group is None else group
-    obs_rep, act_rep = spec.representations(group)
+    # a continuous group (the canonical variant's frame can use one) is represented, and checked
+    # against the dynamics, through its discretisation
+    finite = group if group.is_finite or agent != "canonical" else group.discretize(CONTINUOUS_CHECK)
+    obs_rep, act_rep = spec.representations(finite)
+    frame = spec.frame_for(group) if agent == "canonical" else None
     if not isinstance(check_dynamics, bool):
         raise ValueError(f"check_dynamics must be a bool, got {check_dynamics!r}")
     if check_dynamics and agent != "plain" and spec.state_fields is not None:
-        _check_dynamics(env_id, group)
+        _check_dynamics(env_id, finite)
     out = _prepare_out(out)
 
     import gymnasium as gym
@@ -218,10 +229,10 @@ def train(
     try:
         _check_spaces(env, env_id, obs_rep, act_rep, bool(spec.discrete))
         torch.manual_seed(seed)
-        learner = _make_agent(agent, env, spec, obs_rep, act_rep, cfg, seed)
+        learner = _make_agent(agent, env, spec, obs_rep, act_rep, cfg, seed, frame)
         config = {
             "env_id": env_id, "agent": agent, "steps": steps, "seed": seed,
-            "group": group.name, "group_order": group.order,
+            "group": group.name, "group_order": group.order if group.is_finite else None,
             "eval_every": eval_every, "eval_episodes": eval_episodes,
             "eval_seed": EVAL_SEED + 1000 * seed,
             "algorithm": "DQN" if spec.discrete else "SAC",
@@ -281,12 +292,12 @@ def _check_spaces(env, env_id: str, obs_rep, act_rep, discrete: bool) -> None:
         )
 
 
-def _make_agent(variant, env, spec, obs_rep, act_rep, cfg, seed):
+def _make_agent(variant, env, spec, obs_rep, act_rep, cfg, seed, frame=None):
     offset = np.asarray(spec.obs_offset, dtype=np.float64)
     if spec.discrete:
-        return DQN(variant, obs_rep, act_rep, cfg, offset=offset, seed=seed)
+        return DQN(variant, obs_rep, act_rep, cfg, offset=offset, seed=seed, frame=frame)
     space = env.action_space
-    return SAC(variant, obs_rep, act_rep, space.low, space.high, cfg, offset=offset, seed=seed)
+    return SAC(variant, obs_rep, act_rep, space.low, space.high, cfg, offset=offset, seed=seed, frame=frame)
 
 
 def _loop(env, eval_env, agent, config: dict, cfg, out: Path | None, progress: bool) -> TrainResult:

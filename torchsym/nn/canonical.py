@@ -1,0 +1,250 @@
+"""Equivariance by canonicalisation: a plain network on one representative of each orbit.
+
+A *frame* picks for every input :math:`s` a group element :math:`g(s)` with
+:math:`g(h \\cdot s) = g(s)\\, h^{-1}`. Then :math:`z(s) = g(s) \\cdot s` is invariant, and any
+network :math:`f` gives, exactly and at the cost of one plain forward pass,
+
+.. math::
+    Q(s, a) = f\\big(z(s),\\ \\rho_{act}(g(s))\\, a\\big) \\quad\\text{(invariant)}, \\qquad
+    \\mu(s) = \\rho_{act}(g(s))^{-1} f(z(s)) \\quad\\text{(equivariant)}
+
+(Kaba et al. 2023, "Equivariance with learned canonicalization functions", with a fixed frame).
+Unlike weight sharing this works for a continuous group as well as for a finite one:
+
+* :class:`PlanarFrame` (SO(2), O(2)): rotate a reference 2-vector of the input onto the
+  :math:`+x` axis; with reflections, also mirror across that axis where a chosen *odd* component
+  (one the mirror negates) would be negative. The rotation part is smooth wherever the reference
+  is non-zero (Reacher's first link direction is a unit vector); the mirror choice switches on a
+  hyperplane.
+* :class:`FiniteFrame` (any finite group): :math:`g(s) = \\arg\\max_g \\langle w, \\rho(g) s\\rangle`
+  for a fixed generic :math:`w` (D1: the sign of one odd component).
+
+Frames take plain matrices (how the group acts on the input and on the actions), so they know
+nothing of environments; :func:`torchsym.envs.specs.EnvSymmetrySpec.frame_for` builds one from an
+environment's spec.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import torch
+from torch import nn
+
+__all__ = ["Frame", "FiniteFrame", "PlanarFrame", "rotation_harmonics"]
+
+_DTYPE = torch.float64
+_CHECK_ANGLES = (0.7, 2.3, -1.9)  # generic angles at which a derived formula is checked
+_ATOL = 1e-8
+
+
+def _planar_rotation(theta: float) -> torch.Tensor:
+    c, s = math.cos(theta), math.sin(theta)
+    return torch.tensor([[c, -s], [s, c]], dtype=_DTYPE)
+
+
+def _matrix(fn: Callable, g: torch.Tensor, size: int, name: str) -> torch.Tensor:
+    out = torch.as_tensor(fn(g), dtype=_DTYPE)
+    if out.shape != (size, size):
+        raise ValueError(f"{name} must map a (2, 2) element to a ({size}, {size}) matrix, got shape "
+                         f"{tuple(out.shape)}")
+    return out
+
+
+def rotation_harmonics(rho: Callable[[torch.Tensor], torch.Tensor], size: int, name: str = "rho") -> torch.Tensor:
+    """``(3, n, n)`` matrices ``(P, C, S)`` with ``rho(R_theta) = P + cos(theta) C + sin(theta) S``.
+
+    Every representation built from scalars, pseudo-scalars and planar vectors has this form (its
+    irreducible parts have frequency 0 or 1); it is derived from ``theta = 0, pi/2, pi`` and
+    checked at other angles (``ValueError`` when ``rho`` has higher frequencies).
+    """
+    r0, r1, r2 = (_matrix(rho, _planar_rotation(t), size, name) for t in (0.0, math.pi / 2, math.pi))
+    p, c = (r0 + r2) / 2, (r0 - r2) / 2
+    s = r1 - p
+    for t in _CHECK_ANGLES:
+        want = _matrix(rho, _planar_rotation(t), size, name)
+        if (p + math.cos(t) * c + math.sin(t) * s - want).abs().max() > 1e-6:
+            raise ValueError(f"{name} is not of the form P + cos(theta) C + sin(theta) S (a component "
+                             "turns at a multiple of the rotation angle): a planar frame cannot "
+                             "canonicalise it")
+    return torch.stack([p, c, s])
+
+
+class Frame(nn.Module):
+    """A frame on inputs of size ``obs_size`` (see the module docstring); subclasses define
+    :meth:`elements`. ``act_size``: the size of a continuous action (``None`` when the actions
+    are discrete and permuted: ``act_permutation`` of :meth:`canonical`'s result instead)."""
+
+    obs_size: int
+    act_size: int | None
+
+    def canonical(self, obs: torch.Tensor):
+        """``(..., obs_size) -> (z, act)``: the canonical input ``z = rho_obs(g(s)) s`` and the
+        action transform of ``g(s)``, ``(..., act_size, act_size)`` (continuous actions) or an
+        ``(..., n_actions)`` index tensor (discrete: the canonical network's action
+        ``act[..., i]`` is the world's action ``i``)."""
+        raise NotImplementedError
+
+    def forward(self, obs: torch.Tensor):
+        return self.canonical(obs)
+
+    @staticmethod
+    def to_canonical(act_transform: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """A world action ``(..., act_size)`` in the canonical frame: ``rho_act(g(s)) a``."""
+        return (act_transform @ action.unsqueeze(-1)).squeeze(-1)
+
+    @staticmethod
+    def to_world(act_transform: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        """A canonical action ``(..., act_size)`` back in the world: ``rho_act(g(s))^T a``
+        (the action representations are orthogonal)."""
+        return (action.unsqueeze(-2) @ act_transform).squeeze(-2)
+
+    @staticmethod
+    def q_to_world(act_index: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
+        """The canonical network's ``(..., n_actions)`` Q-values as the world's."""
+        return torch.gather(q, -1, act_index)
+
+
+def _check_sizes(obs_size, act_size):
+    for name, value in (("obs_size", obs_size), ("act_size", act_size)):
+        if value is None and name == "act_size":
+            continue
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValueError(f"{name} must be an int >= 1, got {value!r}")
+
+
+class PlanarFrame(Frame):
+    """The frame of a planar rotation group (SO(2); O(2) with ``mirror=True``).
+
+    Args:
+        obs_matrix: ``g (2, 2) -> rho_obs(g) (obs_size, obs_size)`` for any element of O(2)
+            (on observations already centred at the symmetry origin).
+        obs_size: observation length.
+        reference: two component indices ``(i, j)`` of the observation that transform as a planar
+            vector: the frame rotates them onto the ``+x`` axis.
+        act_matrix: ``g -> rho_act(g)`` for continuous actions (``None``: discrete actions, which
+            would need a continuous permutation: not supported).
+        act_size: action length.
+        mirror: canonicalise reflections too (the group is O(2)).
+        handedness: with ``mirror``, an observation index whose component the mirror across
+            the reference axis negates; the frame mirrors where it would be negative.
+
+    ``ValueError`` when ``reference`` does not turn as a vector, ``handedness`` is not odd under
+    the mirror, or the representations have components turning faster than the angle.
+    """
+
+    def __init__(self, obs_matrix: Callable, obs_size: int, reference: tuple[int, int], act_matrix: Callable,
+                 act_size: int, *, mirror: bool = False, handedness: int | None = None):
+        super().__init__()
+        _check_sizes(obs_size, act_size)
+        if not callable(obs_matrix) or not callable(act_matrix):
+            raise TypeError("obs_matrix and act_matrix must be callables g -> matrix (continuous actions)")
+        ref = tuple(reference) if isinstance(reference, (tuple, list)) else None
+        if ref is None or len(ref) != 2 or not all(isinstance(i, int) and 0 <= i < obs_size for i in ref) \
+                or ref[0] == ref[1]:
+            raise ValueError(f"reference must be two distinct observation indices in [0, {obs_size}), got "
+                             f"{reference!r}")
+        self.obs_size, self.act_size, self.reference, self.mirror = obs_size, act_size, ref, bool(mirror)
+        obs_h = rotation_harmonics(obs_matrix, obs_size, "obs_matrix")
+        act_h = rotation_harmonics(act_matrix, act_size, "act_matrix")
+        # the reference rows must turn as a planar vector: rho(R)[ref, :] = R @ rho(I)[ref, :]
+        for t in _CHECK_ANGLES:
+            rot = _matrix(obs_matrix, _planar_rotation(t), obs_size, "obs_matrix")
+            if (rot[list(ref)] - _planar_rotation(t) @ torch.eye(obs_size, dtype=_DTYPE)[list(ref)]).abs().max() > 1e-6:
+                raise ValueError(f"reference {ref} does not transform as a planar vector under rotations")
+        # z = P s + c C s + s' S s with (c, s') = (cos, sin) of minus the reference's angle
+        self.register_buffer("obs_harmonics", obs_h.reshape(3 * obs_size, obs_size).T.contiguous().float())
+        self.register_buffer("act_harmonics", act_h.float())
+        if self.mirror:
+            flip = torch.diag(torch.tensor([1.0, -1.0], dtype=_DTYPE))
+            obs_m = _matrix(obs_matrix, flip, obs_size, "obs_matrix")
+            act_m = _matrix(act_matrix, flip, act_size, "act_matrix")
+            if not isinstance(handedness, int) or isinstance(handedness, bool) or not 0 <= handedness < obs_size:
+                raise ValueError(f"handedness must be an observation index in [0, {obs_size}) with mirror=True, "
+                                 f"got {handedness!r}")
+            odd = torch.zeros(obs_size, dtype=_DTYPE)
+            odd[handedness] = 1.0
+            if (obs_m.T @ odd + odd).abs().max() > 1e-6:
+                raise ValueError(f"handedness {handedness}: the mirror across the reference axis does not "
+                                 "negate that component")
+            self.handedness = handedness
+            self.register_buffer("obs_mirror", obs_m.T.contiguous().float())
+            self.register_buffer("act_mirror", act_m.float())
+        elif handedness is not None:
+            raise ValueError("handedness needs mirror=True")
+
+    def canonical(self, obs: torch.Tensor):
+        obs = obs.to(self.obs_harmonics.dtype)
+        n = self.obs_size
+        x, y = obs[..., self.reference[0]], obs[..., self.reference[1]]
+        r = torch.hypot(x, y)
+        safe = r > 0  # a zero reference: the identity's frame (any element would do)
+        c = torch.where(safe, x / torch.where(safe, r, 1.0), 1.0)
+        s = torch.where(safe, -y / torch.where(safe, r, 1.0), 0.0)  # the angle is minus the reference's
+        parts = obs @ self.obs_harmonics  # (..., 3 n): P s, C s, S s
+        z = parts[..., :n] + c[..., None] * parts[..., n : 2 * n] + s[..., None] * parts[..., 2 * n :]
+        p, cm, sm = self.act_harmonics
+        act = p + c[..., None, None] * cm + s[..., None, None] * sm
+        if self.mirror:
+            flip = z[..., self.handedness] < 0
+            z = torch.where(flip[..., None], z @ self.obs_mirror, z)
+            act = torch.where(flip[..., None, None], self.act_mirror @ act, act)
+        return z, act
+
+
+class FiniteFrame(Frame):
+    """The frame ``g(s) = argmax_g <w, rho_obs(g) s>`` of a finite group.
+
+    Args:
+        obs_matrices: ``(|G|, n, n)``: ``rho_obs`` of every element.
+        act_matrices: ``(|G|, m, m)`` for continuous actions, or ``None``.
+        act_permutations: ``(|G|, k)`` long for ``k`` discrete actions: element ``g`` maps action
+            ``i`` to ``act_permutations[g, i]``; or ``None``.
+        direction: ``(n,)`` the vector ``w`` (default: a seeded random unit vector). It should
+            have no component the group fixes, or ties make the frame ill-defined there.
+    """
+
+    def __init__(self, obs_matrices: torch.Tensor, act_matrices: torch.Tensor | None = None,
+                 act_permutations: torch.Tensor | None = None, direction: torch.Tensor | None = None):
+        super().__init__()
+        obs_m = torch.as_tensor(obs_matrices, dtype=_DTYPE)
+        if obs_m.dim() != 3 or obs_m.shape[1] != obs_m.shape[2]:
+            raise ValueError(f"obs_matrices must be (|G|, n, n), got shape {tuple(obs_m.shape)}")
+        if (act_matrices is None) == (act_permutations is None):
+            raise ValueError("give exactly one of act_matrices (continuous) and act_permutations (discrete)")
+        order, n = obs_m.shape[:2]
+        if direction is None:
+            direction = torch.randn(n, generator=torch.Generator().manual_seed(0), dtype=_DTYPE)
+        w = torch.as_tensor(direction, dtype=_DTYPE).reshape(-1)
+        if w.shape != (n,) or not bool(torch.isfinite(w).all()) or float(w.norm()) == 0:
+            raise ValueError(f"direction must be a finite non-zero ({n},) vector, got {direction!r}")
+        self.obs_size = n
+        # scores[g] = <w, rho(g) s> = (rho(g)^T w) . s
+        self.register_buffer("scores", torch.einsum("gij,i->gj", obs_m, w).T.contiguous().float())
+        self.register_buffer("obs_matrices", obs_m.float())
+        if act_matrices is not None:
+            act_m = torch.as_tensor(act_matrices, dtype=_DTYPE)
+            if act_m.dim() != 3 or act_m.shape[0] != order or act_m.shape[1] != act_m.shape[2]:
+                raise ValueError(f"act_matrices must be ({order}, m, m), got shape {tuple(act_m.shape)}")
+            self.act_size = int(act_m.shape[1])
+            self.register_buffer("act_matrices", act_m.float())
+            self.act_index = None
+        else:
+            perm = torch.as_tensor(act_permutations).long()
+            if perm.dim() != 2 or perm.shape[0] != order:
+                raise ValueError(f"act_permutations must be ({order}, k), got shape {tuple(perm.shape)}")
+            k = perm.shape[1]
+            if not bool((perm.sort(1).values == torch.arange(k)).all()):
+                raise ValueError("act_permutations must hold a permutation of range(k) per element")
+            self.act_size = None
+            self.act_matrices = None
+            self.register_buffer("act_index", perm)
+
+    def canonical(self, obs: torch.Tensor):
+        obs = obs.to(self.scores.dtype)
+        g = (obs @ self.scores).argmax(-1)  # (...,)
+        z = (self.obs_matrices[g] @ obs.unsqueeze(-1)).squeeze(-1)
+        # discrete: Q_world(s)[i] = Q_canonical(z)[perm_g(i)]
+        act = self.act_matrices[g] if self.act_index is None else self.act_index[g]
+        return z, act

@@ -311,7 +311,7 @@ def fmt_ratio(c: dict, s: dict, base: dict) -> str:
 
 def summarise(out: Path, tasks: dict[str, Task], variants, quick: bool, suffix: str = "") -> str:
     lines = [
-        "# RL sample efficiency: plain vs equivariant vs augment (vs equivariant-matched)"
+        "# RL sample efficiency: plain vs equivariant vs augment vs equivariant-matched vs canonical"
         + (" (--quick)" if quick else ""),
         "",
         "Same hyper-parameters for every variant (tuned on plain). Steps: first evaluation step "
@@ -321,7 +321,9 @@ def summarise(out: Path, tasks: dict[str, Task], variants, quick: bool, suffix: 
         "dAUC: median AUC - plain's (> 0 is better). ms/step: training wall-clock per env step "
         "(evaluation excluded), median over seeds, 1 torch thread per run. equivariant-matched: "
         "the equivariant agent at sqrt(|G|) x the hidden widths (about plain's parameters); "
-        "plain-wide (a control, where it ran): the plain agent at those widths.",
+        "plain-wide (a control, where it ran): the plain agent at those widths. canonical: the "
+        "plain networks on canonical observations (a frame of the group named in brackets where "
+        "it is not the row's).",
         "",
         "| env | variant | reached | median steps | ratio vs plain [95% CI] | median AUC | "
         "dAUC vs plain [95% CI] | ms/step | params |",

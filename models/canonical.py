@@ -7,8 +7,9 @@ evaluated on the canonical observation, with the actions mapped through the fram
   permuted alike (the action representation must be a signed permutation, as the tanh squash
   of SAC needs anyway).
 
-Each costs one forward of its plain network plus the frame (a few small tensor operations),
-and is exactly invariant / equivariant for every element the frame canonicalises, including the
+Each costs one forward of its plain network plus the frame (a dozen small tensor operations;
+pass the :class:`~torchsym.nn.canonical.Canonical` of ``frame.canonical(obs)`` instead of
+``obs`` to share it between networks), and is exactly invariant / equivariant for every element the frame canonicalises, including the
 continuous rotations of :class:`~torchsym.nn.canonical.PlanarFrame`.
 
 Example:
@@ -30,7 +31,7 @@ from collections.abc import Callable
 import torch
 from torch import nn
 
-from torchsym.nn.canonical import Frame
+from torchsym.nn.canonical import Canonical, Frame
 
 __all__ = ["CanonicalActor", "CanonicalCritic", "CanonicalQNetwork"]
 
@@ -53,7 +54,9 @@ class _Canonical(nn.Module):
         self.frame = frame
         self.net = net  # registered as a submodule when it is one
 
-    def _obs(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def _obs(self, obs: torch.Tensor | Canonical) -> Canonical:
+        if isinstance(obs, Canonical):  # canonicalised by the caller, once for several networks
+            return obs
         if obs.shape[-1] != self.frame.obs_size:
             raise ValueError(f"obs must have {self.frame.obs_size} features in its last dimension, got "
                              f"shape {tuple(obs.shape)}")
@@ -67,7 +70,7 @@ class CanonicalQNetwork(_Canonical):
     def __init__(self, frame: Frame, net: Callable):
         super().__init__(frame, net, discrete=True)
 
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+    def forward(self, obs: torch.Tensor | Canonical) -> torch.Tensor:
         z, index = self._obs(obs)
         return Frame.q_to_world(index, self.net(z))
 
@@ -78,7 +81,7 @@ class CanonicalCritic(_Canonical):
     def __init__(self, frame: Frame, net: Callable):
         super().__init__(frame, net, discrete=False)
 
-    def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+    def forward(self, obs: torch.Tensor | Canonical, act: torch.Tensor) -> torch.Tensor:
         z, transform = self._obs(obs)
         return self.net(z, Frame.to_canonical(transform, act.to(z.dtype)))
 
@@ -90,7 +93,7 @@ class CanonicalActor(_Canonical):
     def __init__(self, frame: Frame, net: Callable):
         super().__init__(frame, net, discrete=False)
 
-    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(self, obs: torch.Tensor | Canonical) -> tuple[torch.Tensor, torch.Tensor]:
         z, transform = self._obs(obs)
         mean, log_std = self.net(z)
         # a signed permutation: its absolute value permutes the standard deviations alike

@@ -199,3 +199,30 @@ def test_a_canonical_reacher_run_on_o2_reproduces_from_its_seed():
     assert a.config["group"] == "O(2)" and a.config["group_order"] is None
     with pytest.raises(Exception, match="discretize"):  # weight sharing needs a finite group
         train("Reacher-v5", "equivariant", group=Group.o2(), steps=5, progress=False)
+
+
+def test_a_planar_mirror_must_act_diagonally():
+    spec = get_spec("Reacher-v5")
+
+    def mixed(g):  # the first link's components swapped by the mirror: not a sign per component
+        m = spec.element_matrix(g)
+        if float(torch.linalg.det(g)) < 0:
+            m = m.clone()
+            m[:, [1, 3]] = m[:, [3, 1]]
+        return m
+
+    with pytest.raises(ValueError, match="must be diagonal"):
+        PlanarFrame(mixed, 10, (0, 2), lambda g: spec.element_matrix(g, "action"), 2, mirror=True, handedness=5)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device on this machine")
+def test_canonical_networks_on_cuda_match_cpu():
+    torch.manual_seed(0)
+    spec = get_spec("Reacher-v5")
+    actor = CanonicalActor(spec.frame_for(Group.o2()), PlainActor(10, 2, (32, 32)))
+    s = reacher_obs(16, seed=4).float()
+    mean, log_std = actor(s)
+    gpu = actor.cuda()
+    m2, l2 = gpu(s.cuda())
+    torch.testing.assert_close(m2.cpu(), mean, atol=1e-5, rtol=0)
+    torch.testing.assert_close(l2.cpu(), log_std, atol=1e-5, rtol=0)

@@ -28,11 +28,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import NamedTuple
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
-__all__ = ["Frame", "FiniteFrame", "PlanarFrame", "rotation_harmonics"]
+__all__ = ["Canonical", "Frame", "FiniteFrame", "PlanarFrame", "rotation_harmonics"]
 
 _DTYPE = torch.float64
 _CHECK_ANGLES = (0.7, 2.3, -1.9)  # generic angles at which a derived formula is checked
@@ -71,6 +73,20 @@ def rotation_harmonics(rho: Callable[[torch.Tensor], torch.Tensor], size: int, n
     return torch.stack([p, c, s])
 
 
+class Canonical(NamedTuple):
+    """What a frame gives for a batch of observations: the canonical observations ``z`` and the
+    action transform of each one's frame element (see :meth:`Frame.canonical`). The canonical
+    networks take it in place of the observations, so that one batch is canonicalised once for
+    every network that reads it."""
+
+    z: torch.Tensor
+    act: torch.Tensor
+
+    def rows(self, index) -> Canonical:
+        """The same rows of both (a slice or an index tensor on the batch dimension)."""
+        return Canonical(self.z[index], self.act[index])
+
+
 class Frame(nn.Module):
     """A frame on inputs of size ``obs_size`` (see the module docstring); subclasses define
     :meth:`elements`. ``act_size``: the size of a continuous action (``None`` when the actions
@@ -79,7 +95,7 @@ class Frame(nn.Module):
     obs_size: int
     act_size: int | None
 
-    def canonical(self, obs: torch.Tensor):
+    def canonical(self, obs: torch.Tensor) -> Canonical:
         """``(..., obs_size) -> (z, act)``: the canonical input ``z = rho_obs(g(s)) s`` and the
         action transform of ``g(s)``, ``(..., act_size, act_size)`` (continuous actions) or an
         ``(..., n_actions)`` index tensor (discrete: the canonical network's action
@@ -153,9 +169,12 @@ class PlanarFrame(Frame):
             rot = _matrix(obs_matrix, _planar_rotation(t), obs_size, "obs_matrix")
             if (rot[list(ref)] - _planar_rotation(t) @ torch.eye(obs_size, dtype=_DTYPE)[list(ref)]).abs().max() > 1e-6:
                 raise ValueError(f"reference {ref} does not transform as a planar vector under rotations")
-        # z = P s + c C s + s' S s with (c, s') = (cos, sin) of minus the reference's angle
+        # rho(R_-phi) = P + cos(phi) C - sin(phi) S: the sign of S folded in, so that the frame
+        # multiplies by (1, cos, sin) of the reference's own angle phi
+        flip_s = torch.tensor([1.0, 1.0, -1.0], dtype=_DTYPE)[:, None, None]
+        obs_h, act_h = obs_h * flip_s, act_h * flip_s
         self.register_buffer("obs_harmonics", obs_h.reshape(3 * obs_size, obs_size).T.contiguous().float())
-        self.register_buffer("act_harmonics", act_h.float())
+        self.register_buffer("act_harmonics", act_h.reshape(3, act_size * act_size).float())
         if self.mirror:
             flip = torch.diag(torch.tensor([1.0, -1.0], dtype=_DTYPE))
             obs_m = _matrix(obs_matrix, flip, obs_size, "obs_matrix")
@@ -168,29 +187,31 @@ class PlanarFrame(Frame):
             if (obs_m.T @ odd + odd).abs().max() > 1e-6:
                 raise ValueError(f"handedness {handedness}: the mirror across the reference axis does not "
                                  "negate that component")
+            for name, m in (("obs_matrix", obs_m), ("act_matrix", act_m)):
+                if (m - torch.diag(torch.diagonal(m))).abs().max() > 1e-9:
+                    raise ValueError(f"{name} of the mirror across the reference axis must be diagonal "
+                                     "(components that it keeps or negates), got "
+                                     f"{[[round(v, 4) for v in row] for row in m.tolist()]}")
             self.handedness = handedness
-            self.register_buffer("obs_mirror", obs_m.T.contiguous().float())
-            self.register_buffer("act_mirror", act_m.float())
+            self.register_buffer("obs_mirror", torch.diagonal(obs_m).float())
+            self.register_buffer("act_mirror", torch.diagonal(act_m).float())  # rows of act
         elif handedness is not None:
             raise ValueError("handedness needs mirror=True")
 
-    def canonical(self, obs: torch.Tensor):
-        obs = obs.to(self.obs_harmonics.dtype)
-        n = self.obs_size
-        x, y = obs[..., self.reference[0]], obs[..., self.reference[1]]
-        r = torch.hypot(x, y)
-        safe = r > 0  # a zero reference: the identity's frame (any element would do)
-        c = torch.where(safe, x / torch.where(safe, r, 1.0), 1.0)
-        s = torch.where(safe, -y / torch.where(safe, r, 1.0), 0.0)  # the angle is minus the reference's
-        parts = obs @ self.obs_harmonics  # (..., 3 n): P s, C s, S s
-        z = parts[..., :n] + c[..., None] * parts[..., n : 2 * n] + s[..., None] * parts[..., 2 * n :]
-        p, cm, sm = self.act_harmonics
-        act = p + c[..., None, None] * cm + s[..., None, None] * sm
-        if self.mirror:
-            flip = z[..., self.handedness] < 0
-            z = torch.where(flip[..., None], z @ self.obs_mirror, z)
-            act = torch.where(flip[..., None, None], self.act_mirror @ act, act)
-        return z, act
+    def canonical(self, obs: torch.Tensor) -> Canonical:
+        # about fifteen tensor operations: each agent step and update canonicalises a batch once
+        lead = obs.shape[:-1]
+        obs = obs.to(self.obs_harmonics.dtype).reshape(-1, self.obs_size)  # 2-D: no vector paths
+        # (1, cos, sin) of the reference's angle; a zero reference gives (1, 0, 0), the average
+        # over the rotations (P s and P_act: still exactly invariant and equivariant there)
+        trig = F.pad(F.normalize(obs[..., self.reference], dim=-1, eps=1e-30), (1, 0), value=1.0)
+        z = (trig.unsqueeze(-2) @ (obs @ self.obs_harmonics).unflatten(-1, (3, self.obs_size))).squeeze(-2)
+        act = (trig @ self.act_harmonics).unflatten(-1, (self.act_size, self.act_size))
+        if self.mirror:  # the mirror's matrices are diagonal (checked): a sign per component
+            flip = (z[..., self.handedness] < 0).unsqueeze(-1)
+            z = z * torch.where(flip, self.obs_mirror, 1.0)
+            act = act * torch.where(flip, self.act_mirror, 1.0).unsqueeze(-1)
+        return Canonical(z.view(*lead, self.obs_size), act.view(*lead, self.act_size, self.act_size))
 
 
 class FiniteFrame(Frame):
@@ -247,4 +268,4 @@ class FiniteFrame(Frame):
         z = (self.obs_matrices[g] @ obs.unsqueeze(-1)).squeeze(-1)
         # discrete: Q_world(s)[i] = Q_canonical(z)[perm_g(i)]
         act = self.act_matrices[g] if self.act_index is None else self.act_index[g]
-        return z, act
+        return Canonical(z, act)

@@ -30,7 +30,7 @@ from torchsym.groups.representations import Representation
 from torchsym.models import CanonicalQNetwork, EquivariantQNetwork
 from torchsym.nn.canonical import Frame
 from torchsym.rl.augment import Augmenter
-from torchsym.rl.networks import VARIANTS, check_frame, mlp, variant_widths
+from torchsym.rl.networks import VARIANTS, check_frame, mlp, split_rows, variant_widths
 from torchsym.rl.replay import Batch
 
 __all__ = ["DQN", "DQNConfig"]
@@ -119,6 +119,7 @@ class DQN:
         self.offset = torch.zeros(obs_rep.size) if offset is None else torch.as_tensor(
             np.asarray(offset, dtype=np.float32))
         self.augmenter = Augmenter(obs_rep, act_rep, offset) if variant == "augment" else None
+        self.frame = frame
         self.generator = torch.Generator().manual_seed(int(seed))
         self.rng = np.random.default_rng(int(seed))
         self.updates = 0
@@ -133,10 +134,15 @@ class DQN:
         frac = min(1.0, step / max(1, cfg.eps_steps))
         return cfg.eps_start + frac * (cfg.eps_end - cfg.eps_start)
 
+    def _inputs(self, obs: torch.Tensor):
+        """The centred observations (canonicalised by the ``canonical`` variant's frame)."""
+        s = obs - self.offset
+        return s if self.frame is None else self.frame.canonical(s)
+
     @torch.no_grad()
     def greedy(self, obs: np.ndarray) -> int:
         """:math:`\\arg\\max_a Q(s, a)`."""
-        q = self.q(torch.as_tensor(obs, dtype=torch.float32) - self.offset)
+        q = self.q(self._inputs(torch.as_tensor(obs, dtype=torch.float32)))
         return int(q.argmax())
 
     def explore(self, obs: np.ndarray, step: int) -> int:
@@ -150,13 +156,15 @@ class DQN:
         if self.augmenter is not None:
             batch = self.augmenter(batch, self.generator)
         cfg = self.config
-        s, s2 = batch.obs - self.offset, batch.next_obs - self.offset
+        n = len(batch.obs)
         # one forward of the online network on [s; s']: its weights are built once per update
-        q_all = self.q(torch.cat([s, s2]))
-        q_s, q_s2 = q_all[: len(s)], q_all[len(s):]  # q_s2 is only read under no_grad
+        # (and the canonical variant's frame applied once)
+        both = self._inputs(torch.cat([batch.obs, batch.next_obs]))
+        q_all = self.q(both)
+        q_s, q_s2 = q_all[:n], q_all[n:]  # q_s2 is only read under no_grad
         with torch.no_grad():
             best = q_s2.argmax(-1, keepdim=True)
-            next_q = self.target(s2).gather(-1, best).squeeze(-1)
+            next_q = self.target(split_rows(both, n)[1]).gather(-1, best).squeeze(-1)
             y = batch.reward + cfg.gamma * (1.0 - batch.terminated) * next_q
         q = q_s.gather(-1, batch.action[:, None]).squeeze(-1)
         loss = F.smooth_l1_loss(q, y)

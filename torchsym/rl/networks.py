@@ -28,7 +28,7 @@ from torch import nn
 from torchsym.nn.canonical import Frame
 
 __all__ = ["VARIANTS", "WIDTHS", "PlainActor", "PlainCritic", "check_frame", "check_width_rule", "hidden_widths",
-           "mlp", "variant_widths"]
+           "mlp", "split_rows", "variant_widths"]
 
 VARIANTS = ("plain", "equivariant", "augment", "canonical")
 """The agent variants: plain networks, equivariant networks (weight sharing), plain networks +
@@ -50,6 +50,14 @@ def check_frame(variant: str, frame, obs_size: int) -> None:
                          f"(EnvSymmetrySpec.frame_for(group)), got {type(frame).__name__}")
     if frame.obs_size != obs_size:
         raise ValueError(f"frame acts on {frame.obs_size} observation features, obs_rep on {obs_size}")
+
+
+def split_rows(x, n: int):
+    """The first ``n`` rows of network inputs (a tensor or a frame's
+    :class:`~torchsym.nn.canonical.Canonical`) and the rest."""
+    if isinstance(x, torch.Tensor):
+        return x[:n], x[n:]
+    return x.rows(slice(None, n)), x.rows(slice(n, None))
 
 
 def check_width_rule(rule) -> None:

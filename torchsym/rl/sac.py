@@ -42,7 +42,14 @@ from torchsym.groups.representations import Representation
 from torchsym.models import CanonicalActor, CanonicalCritic, EquivariantActor, EquivariantCritic
 from torchsym.nn.canonical import Frame
 from torchsym.rl.augment import Augmenter
-from torchsym.rl.networks import VARIANTS, PlainActor, PlainCritic, check_frame, variant_widths
+from torchsym.rl.networks import (
+    VARIANTS,
+    PlainActor,
+    PlainCritic,
+    check_frame,
+    split_rows,
+    variant_widths,
+)
 from torchsym.rl.replay import Batch
 
 __all__ = ["SAC", "SACConfig", "squashed_sample"]
@@ -183,19 +190,26 @@ class SAC:
         self.offset = torch.zeros(d_obs) if offset is None else torch.as_tensor(
             np.asarray(offset, dtype=np.float32))
         self.augmenter = Augmenter(obs_rep, act_rep, offset) if variant == "augment" else None
+        self.frame = frame
         self.generator = torch.Generator().manual_seed(int(seed))
 
     def networks(self) -> dict[str, nn.Module]:
         """The trained networks, by name."""
         return {"actor": self.actor, "critics": self.critics}
 
-    def _policy(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        return self.actor(obs - self.offset)
-
-    def _q(self, critics: nn.ModuleList, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
-        """``(B,)`` minimum over the twin critics."""
+    def _inputs(self, obs: torch.Tensor):
+        """What the networks read: the centred observations, canonicalised once by the
+        ``canonical`` variant's frame for every network that reads them."""
         s = obs - self.offset
-        return torch.min(critics[0](s, act), critics[1](s, act)).squeeze(-1)
+        return s if self.frame is None else self.frame.canonical(s)
+
+    def _policy(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.actor(self._inputs(obs))
+
+    @staticmethod
+    def _q(critics: nn.ModuleList, x, act: torch.Tensor) -> torch.Tensor:
+        """``(B,)`` minimum over the twin critics of the inputs ``x`` (:meth:`_inputs`)."""
+        return torch.min(critics[0](x, act), critics[1](x, act)).squeeze(-1)
 
     @torch.no_grad()
     def explore(self, obs: np.ndarray, step: int = 0) -> np.ndarray:
@@ -216,14 +230,15 @@ class SAC:
         alpha = self.log_alpha.exp().detach()
         # One actor forward on [s'; s] (the actor is unchanged until its own step below): its
         # weights are built once per update. The s' half only feeds the critics' target (no_grad).
-        mean, log_std = self._policy(torch.cat([batch.next_obs, batch.obs]))
+        both = self._inputs(torch.cat([batch.next_obs, batch.obs]))
         n = len(batch.obs)
+        x2, x = split_rows(both, n)
+        mean, log_std = self.actor(both)
         with torch.no_grad():
             next_a, next_logp = squashed_sample(mean[:n], log_std[:n], self.scale, self.shift)
-            soft_v = self._q(self.targets, batch.next_obs, next_a) - alpha * next_logp
+            soft_v = self._q(self.targets, x2, next_a) - alpha * next_logp
             y = batch.reward + self.config.gamma * (1.0 - batch.terminated) * soft_v
-        s = batch.obs - self.offset
-        q_loss = sum(F.mse_loss(c(s, batch.action).squeeze(-1), y) for c in self.critics)
+        q_loss = sum(F.mse_loss(c(x, batch.action).squeeze(-1), y) for c in self.critics)
         self.critic_opt.zero_grad(set_to_none=True)
         q_loss.backward()
         self.critic_opt.step()
@@ -231,7 +246,7 @@ class SAC:
         a, logp = squashed_sample(mean[n:], log_std[n:], self.scale, self.shift)
         for p in self._critic_params:  # the actor's gradient passes through, no weight grads
             p.requires_grad_(False)  # (a loop over the list: Module.requires_grad_ walks the tree)
-        pi_loss = (alpha * logp - self._q(self.critics, batch.obs, a)).mean()
+        pi_loss = (alpha * logp - self._q(self.critics, x, a)).mean()
         self.actor_opt.zero_grad(set_to_none=True)
         pi_loss.backward()
         self.actor_opt.step()

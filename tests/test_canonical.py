@@ -226,3 +226,20 @@ def test_canonical_networks_on_cuda_match_cpu():
     m2, l2 = gpu(s.cuda())
     torch.testing.assert_close(m2.cpu(), mean, atol=1e-5, rtol=0)
     torch.testing.assert_close(l2.cpu(), log_std, atol=1e-5, rtol=0)
+
+
+def test_canonical_sac_and_dqn_act_equivariantly():
+    spec = get_spec("Reacher-v5")
+    obs_rep, act_rep = spec.representations(spec.default_group())
+    torch.manual_seed(0)
+    agent = SAC("canonical", obs_rep, act_rep, -np.ones(2), np.ones(2), SACConfig(hidden=(32, 32)),
+                frame=spec.frame_for(Group.o2()))
+    s = reacher_obs(16, seed=5).float()
+    for g in o2_elements(seed=6, n=3):
+        rho, rho_a = spec.element_matrix(g).float(), spec.element_matrix(g, "action").numpy()
+        np.testing.assert_allclose(agent.greedy((s @ rho.T).numpy()), agent.greedy(s.numpy()) @ rho_a.T, atol=ATOL)
+    cart = get_spec("CartPole-v1")
+    c_obs, c_act = cart.representations(cart.default_group())
+    dqn = DQN("canonical", c_obs, c_act, DQNConfig(hidden=(16,)), frame=cart.frame_for(cart.default_group()))
+    for obs in torch.randn(10, 4):
+        assert dqn.greedy((-obs).numpy()) == 1 - dqn.greedy(obs.numpy())  # the mirror swaps left, right

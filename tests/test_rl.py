@@ -223,7 +223,8 @@ def test_equivariant_sac_is_equivariant(env_id):
             want = agent.greedy(s.numpy()) @ mats_act[g].numpy().T  # (32, d_act) at once
             assert np.abs(want).max() > 1e-3  # not the trivially equivariant zero policy
             np.testing.assert_allclose(agent.greedy(gs.numpy()), want, atol=ATOL)
-            q, gq = agent._q(agent.critics, s.float(), a), agent._q(agent.critics, gs.float(), ga)
+            q = agent._q(agent.critics, agent._inputs(s.float()), a)
+            gq = agent._q(agent.critics, agent._inputs(gs.float()), ga)
             assert torch.allclose(q, gq, atol=ATOL)
             _, log_std = agent._policy(s.float())
             _, g_log_std = agent._policy(gs.float())

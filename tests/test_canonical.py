@@ -243,3 +243,10 @@ def test_canonical_sac_and_dqn_act_equivariantly():
     dqn = DQN("canonical", c_obs, c_act, DQNConfig(hidden=(16,)), frame=cart.frame_for(cart.default_group()))
     for obs in torch.randn(10, 4):
         assert dqn.greedy((-obs).numpy()) == 1 - dqn.greedy(obs.numpy())  # the mirror swaps left, right
+
+
+def test_the_canonical_agent_defaults_to_the_specs_frame_group():
+    assert get_spec("Reacher-v5").frame_group().name == "O(2)"
+    assert get_spec("CartPole-v1").frame_group().name == "D1"
+    r = train("Reacher-v5", "canonical", steps=3, eval_every=3, eval_episodes=1, progress=False, hidden=(16,))
+    assert r.config["group"] == "O(2)"

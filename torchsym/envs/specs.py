@@ -284,6 +284,8 @@ class EnvSymmetrySpec:
             field whose component across that axis decides the mirror; for a finite group, the
             field along a seeded direction within which a frame element makes the observation reach farthest. ``None``:
             a seeded generic direction (finite groups only).
+        frame_group_fn: ``fn() -> Group``: the group a frame should use when it can use more than
+            :meth:`default_group` (Reacher: O(2) itself, not its discretisation D8).
     """
 
     env_id: str
@@ -301,6 +303,7 @@ class EnvSymmetrySpec:
     notes: str = ""
     no_state_reason: str = "its state cannot be mirrored"
     frame: tuple[str, ...] | None = None
+    frame_group_fn: Callable | None = None
     _offset: np.ndarray | None = field(default=None, repr=False)
     _reps: dict = field(default_factory=dict, repr=False)
 
@@ -335,6 +338,10 @@ class EnvSymmetrySpec:
         if self.default_group_fn is None:
             raise ValueError(f"{self.env_id} spec has no default group; pass one")
         return self.default_group_fn()
+
+    def frame_group(self) -> Group:
+        """The group for a canonicalising frame: :attr:`frame_group_fn`'s, else :meth:`default_group`."""
+        return self.frame_group_fn() if self.frame_group_fn is not None else self.default_group()
 
     def _check_group(self, group) -> Group:
         group = require_finite_group(group, hint="discretize it first: group.discretize(8)")
@@ -596,7 +603,7 @@ def _reacher() -> EnvSymmetrySpec:
         act_fields=(_f("joint torques", 0, pseudo_scalar(2), 2),),
         state_fields=state, state_size=8,
         default_group_fn=lambda: Group.o2().discretize(8),
-        frame=("link 0 direction (cos q0, sin q0)", "target xy"),
+        frame=("link 0 direction (cos q0, sin q0)", "target xy"), frame_group_fn=Group.o2,
         notes="the arm's base is the workspace origin; O(2) is exact, D8 is its discretisation",
     )
 

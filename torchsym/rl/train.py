@@ -182,8 +182,9 @@ def train(
         seed: seed of everything in the run (see the module docstring).
         out: a new (or empty) folder for ``log.csv`` (one row per evaluation, flushed) and
             ``config.json``; ``None`` writes nothing.
-        group: the symmetry group (default ``spec.default_group()``); finite, except for the
-            ``canonical`` agent, whose frame may be one of SO(2) or O(2) (see :data:`CONTINUOUS_CHECK`).
+        group: the symmetry group (default ``spec.default_group()``, for the ``canonical`` agent
+            ``spec.frame_group()``); finite, except for the ``canonical`` agent, whose frame may
+            be one of SO(2) or O(2) (see :data:`CONTINUOUS_CHECK`).
         eval_every: steps between evaluations (also one at step 0 and one at the end).
         eval_episodes: episodes per evaluation (deterministic policy, separate environment).
         progress: show a tqdm progress bar.
@@ -209,7 +210,8 @@ def train(
         raise ValueError(f"group must be a torchsym Group or None, got {type(group).__name__}")
     spec = _get_spec(env_id)
     cfg = _config(bool(spec.discrete), env_id, hparams)
-    group = spec.default_group() if group is None else group
+    if group is None:  # a frame can use a continuous group (Reacher: O(2) rather than D8)
+        group = spec.frame_group() if agent == "canonical" else spec.default_group()
     # a continuous group (the canonical variant's frame can use one) is represented, and checked
     # against the dynamics, through its discretisation
     finite = group if group.is_finite or agent != "canonical" else group.discretize(CONTINUOUS_CHECK)

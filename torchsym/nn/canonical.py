@@ -139,15 +139,16 @@ class PlanarFrame(Frame):
         obs_size: observation length.
         reference: two component indices ``(i, j)`` of the observation that transform as a planar
             vector: the frame rotates them onto the ``+x`` axis.
-        act_matrix: ``g -> rho_act(g)`` for continuous actions (``None``: discrete actions, which
-            would need a continuous permutation: not supported).
+        act_matrix: ``g -> rho_act(g)`` on the (Box) actions; discrete actions would need a
+            continuous group of permutations: not supported.
         act_size: action length.
         mirror: canonicalise reflections too (the group is O(2)).
         handedness: with ``mirror``, an observation index whose component the mirror across
             the reference axis negates; the frame mirrors where it would be negative.
 
     ``ValueError`` when ``reference`` does not turn as a vector, ``handedness`` is not odd under
-    the mirror, or the representations have components turning faster than the angle.
+    the mirror, the mirror across the reference axis does not act by a sign per component, or
+    the representations have components turning faster than the angle.
     """
 
     def __init__(self, obs_matrix: Callable, obs_size: int, reference: tuple[int, int], act_matrix: Callable,

@@ -47,7 +47,9 @@ def grid_families(fams: list[Family], tests, buffer, grid, increment, count, rot
     # its hits (inference tensors must not reach a user, who may differentiate through a report)
     with torch.inference_mode():
         hits = _grid_hits(fams, tests, buffer, grid, increment, count, rotations)
-    conf = (hits.sum(1).double() / hits.shape[1]).cpu()  # every family's at once: hits.mean, exactly
+    # every family's at once: hits.mean, exactly (counted in int32 on the bytes: a bool sum
+    # promotes the whole block to int64 first, 1.8x slower here, with page faults to match)
+    conf = (hits.view(torch.uint8).sum(1, dtype=torch.int32).double() / hits.shape[1]).cpu()
     return [family_result(f, None, increment, count, rotations[i] @ f.pre, conf[i]) for i, f in enumerate(fams)]
 
 

@@ -364,7 +364,8 @@ def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):
     device, n_tests = a.device, a.shape[1]
     lengths = (hi - lo).clamp_min(0)
     width = 2 * count + 1
-    diff = torch.zeros(n_tests * width, dtype=torch.int32, device=device)
+    # reused scratch, zeroed: a fresh 1.5 MB array page-faults after other work freed memory
+    diff = scratch("diff", n_tests * width, torch.int32, device).zero_()
     period = 2 * math.pi / increment  # the circle, in grid steps
     # per point, not per pair, as rows of one (M, 5) gather a side (a row gather is about half
     # the cost of column gathers): r (doubled on the buffer's side), azimuth in grid steps, z,

@@ -64,8 +64,11 @@ AGENTS = {  # benchmark variant -> (train()'s agent, extra hyper-parameters)
     "plain-wide": ("plain", {"width": "matched"}),
     # the plain networks on canonical observations (a frame of the group: O(2) itself on Reacher)
     "canonical": ("canonical", {}),
+    # a control: the canonical agent with a frame direction chosen without knowledge of the task
+    # (finite groups: a seeded random direction, not the spec's frame field)
+    "canonical-generic": ("canonical", {"frame": "generic"}),
 }
-CONTROLS = ("plain-wide",)
+CONTROLS = ("plain-wide", "canonical-generic")
 """Variants run only when named (``--variants plain-wide``); summaries list them where they ran."""
 VARIANTS = tuple(v for v in AGENTS if v not in CONTROLS)
 RESULTS = ROOT / "benchmarks" / "results" / "rl_sample_efficiency"
@@ -108,13 +111,17 @@ def run_one(out: str, env_id: str, variant: str, seed: int, task: dict) -> dict:
         shutil.rmtree(folder)
     from torchsym import Group
 
-    group = Group.load((frame_group_path if variant == "canonical" else group_path)(Path(out), env_id))
+    group = Group.load((frame_group_path if variant.startswith("canonical") else group_path)(Path(out), env_id))
     agent, extra = AGENTS[variant]
     if extra.get("width") == "matched":  # the plain agent at the matched widths
         from torchsym.rl import DEFAULTS
         from torchsym.rl.networks import hidden_widths
 
         extra = {"hidden": hidden_widths(DEFAULTS[env_id]["hidden"], group.order, "matched")}
+    if extra.get("frame") == "generic":
+        from torchsym.envs.specs import get_spec
+
+        extra = {"frame": get_spec(env_id).frame_for(group, generic=True)}
     r = train(env_id, agent, steps=task["budget"], seed=seed, out=folder, group=group,
               eval_every=task["eval_every"], eval_episodes=task["eval_episodes"], progress=False, **extra)
     result = {
@@ -323,7 +330,8 @@ def summarise(out: Path, tasks: dict[str, Task], variants, quick: bool, suffix: 
         "the equivariant agent at sqrt(|G|) x the hidden widths (about plain's parameters); "
         "plain-wide (a control, where it ran): the plain agent at those widths. canonical: the "
         "plain networks on canonical observations (a frame of the group named in brackets where "
-        "it is not the row's).",
+        "it is not the row's); canonical-generic (a control, where it ran): a finite group's "
+        "frame along a seeded random direction instead of the spec's frame field.",
         "",
         "| env | variant | reached | median steps | ratio vs plain [95% CI] | median AUC | "
         "dAUC vs plain [95% CI] | ms/step | params |",
@@ -357,7 +365,7 @@ def summarise(out: Path, tasks: dict[str, Task], variants, quick: bool, suffix: 
             gname = json.loads(gp.read_text()).get("name", "?") if gp.exists() else "?"
             fp = frame_group_path(out, env_id)
             label = v
-            if v == "canonical" and fp.exists() and (fname := json.loads(fp.read_text()).get("name")) != gname:
+            if v.startswith("canonical") and fp.exists() and (fname := json.loads(fp.read_text()).get("name")) != gname:
                 label = f"{v} ({fname})"
             lines.append(
                 f"| {env_id} ({gname}; thr {task.threshold:g}, budget {task.budget}) | {label} | "
@@ -424,7 +432,7 @@ def main(argv=None) -> None:
     if not args.summarise:
         for env_id in tasks:
             benchmark_group(out, env_id)
-            if "canonical" in args.variants:
+            if any(v.startswith("canonical") for v in args.variants):
                 frame_group(out, env_id)
         run_all(out, tasks, args.variants, args.jobs)
     # a selection other than the default table (fewer envs, other variants, more seeds) writes its

@@ -250,3 +250,17 @@ def test_the_canonical_agent_defaults_to_the_specs_frame_group():
     assert get_spec("CartPole-v1").frame_group().name == "D1"
     r = train("Reacher-v5", "canonical", steps=3, eval_every=3, eval_episodes=1, progress=False, hidden=(16,))
     assert r.config["group"] == "O(2)"
+
+
+def test_a_generic_frame_direction_ignores_the_spec_field_and_stays_equivariant():
+    spec = get_spec("CartPole-v1")
+    group = spec.default_group()
+    generic = spec.frame_for(group, generic=True)
+    assert not torch.equal(generic.scores, spec.frame_for(group).scores)
+    obs_rep = spec.representations(group)[0]
+    s = torch.randn(64, 4)
+    torch.testing.assert_close(generic.canonical(s @ obs_rep.matrices[1].float().T).z, generic.canonical(s).z)
+    r = train("CartPole-v1", "canonical", frame=generic, steps=5, eval_every=5, eval_episodes=1, progress=False)
+    assert r.agent.frame is generic
+    with pytest.raises(ValueError, match="frame is for agent='canonical'"):
+        train("CartPole-v1", "plain", frame=generic, steps=5, progress=False)

@@ -390,10 +390,12 @@ class EnvSymmetrySpec:
     def _field(self, name: str) -> Field:
         return next(f for f in self.obs_fields if f.name == name)
 
-    def frame_for(self, group: Group):
+    def frame_for(self, group: Group, generic: bool = False):
         """A canonicalising frame of ``group`` (:mod:`torchsym.nn.canonical`) on the centred
         observation: :class:`~torchsym.nn.canonical.PlanarFrame` for SO(2) / O(2) (it needs
-        :attr:`frame`), :class:`~torchsym.nn.canonical.FiniteFrame` for a finite group."""
+        :attr:`frame`), :class:`~torchsym.nn.canonical.FiniteFrame` for a finite group.
+        ``generic=True`` (finite groups): ignore :attr:`frame` and use a seeded random direction
+        over the whole observation, a choice made without knowledge of the task."""
         from torchsym.nn.canonical import FiniteFrame, PlanarFrame
 
         if not isinstance(group, Group):
@@ -427,7 +429,7 @@ class EnvSymmetrySpec:
                                mirror=mirror, handedness=hand)
         obs_rep, act_rep = self.representations(group)
         direction = None
-        if self.frame:  # a generic direction within the frame field (seeded): no two elements tie
+        if self.frame and not generic:  # a generic direction within the frame field (seeded): no two elements tie
             idx = list(self._field(self.frame[0]).indices)
             w = torch.randn(len(idx), generator=torch.Generator().manual_seed(0), dtype=_DTYPE)
             direction = torch.zeros(self.obs_size, dtype=_DTYPE)

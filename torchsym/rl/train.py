@@ -169,6 +169,7 @@ def train(
     eval_episodes: int = 10,
     progress: bool = True,
     check_dynamics: bool = True,
+    frame=None,
     **hparams,
 ) -> TrainResult:
     """Train one agent on one environment and return its learning curve.
@@ -192,6 +193,8 @@ def train(
             against the simulator first (:func:`torchsym.verify`, 8 states, horizon 5) and
             raise ``ValueError`` if the dynamics contradict an element; an approximate
             element gives a ``UserWarning``. Skipped for envs whose state cannot be set.
+        frame: the ``canonical`` agent's :class:`~torchsym.nn.canonical.Frame` (default
+            ``spec.frame_for(group)``).
         **hparams: fields of :class:`~torchsym.rl.SACConfig` (Box actions) or
             :class:`~torchsym.rl.DQNConfig` (discrete actions).
 
@@ -216,7 +219,10 @@ def train(
     # against the dynamics, through its discretisation
     finite = group if group.is_finite or agent != "canonical" else group.discretize(CONTINUOUS_CHECK)
     obs_rep, act_rep = spec.representations(finite)
-    frame = spec.frame_for(group) if agent == "canonical" else None
+    if frame is not None and agent != "canonical":
+        raise ValueError(f"frame is for agent='canonical', got it with agent={agent!r}")
+    if agent == "canonical" and frame is None:
+        frame = spec.frame_for(group)
     if not isinstance(check_dynamics, bool):
         raise ValueError(f"check_dynamics must be a bool, got {check_dynamics!r}")
     if check_dynamics and agent != "plain" and spec.state_fields is not None:

@@ -124,8 +124,6 @@ class Frame(nn.Module):
 
 def _check_sizes(obs_size, act_size):
     for name, value in (("obs_size", obs_size), ("act_size", act_size)):
-        if value is None and name == "act_size":
-            continue
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise ValueError(f"{name} must be an int >= 1, got {value!r}")
 

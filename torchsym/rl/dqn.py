@@ -30,7 +30,14 @@ from torchsym.groups.representations import Representation
 from torchsym.models import CanonicalQNetwork, EquivariantQNetwork
 from torchsym.nn.canonical import Frame
 from torchsym.rl.augment import Augmenter
-from torchsym.rl.networks import VARIANTS, check_frame, mlp, split_rows, variant_widths
+from torchsym.rl.networks import (
+    VARIANTS,
+    check_frame,
+    mlp,
+    network_inputs,
+    split_rows,
+    variant_widths,
+)
 from torchsym.rl.replay import Batch
 
 __all__ = ["DQN", "DQNConfig"]
@@ -135,9 +142,7 @@ class DQN:
         return cfg.eps_start + frac * (cfg.eps_end - cfg.eps_start)
 
     def _inputs(self, obs: torch.Tensor):
-        """The centred observations (canonicalised by the ``canonical`` variant's frame)."""
-        s = obs - self.offset
-        return s if self.frame is None else self.frame.canonical(s)
+        return network_inputs(obs, self.offset, self.frame)
 
     @torch.no_grad()
     def greedy(self, obs: np.ndarray) -> int:

@@ -28,7 +28,7 @@ from torch import nn
 from torchsym.nn.canonical import Frame
 
 __all__ = ["VARIANTS", "WIDTHS", "PlainActor", "PlainCritic", "check_frame", "check_width_rule", "hidden_widths",
-           "mlp", "split_rows", "variant_widths"]
+           "mlp", "network_inputs", "split_rows", "variant_widths"]
 
 VARIANTS = ("plain", "equivariant", "augment", "canonical")
 """The agent variants: plain networks, equivariant networks (weight sharing), plain networks +
@@ -50,6 +50,13 @@ def check_frame(variant: str, frame, obs_size: int) -> None:
                          f"(EnvSymmetrySpec.frame_for(group)), got {type(frame).__name__}")
     if frame.obs_size != obs_size:
         raise ValueError(f"frame acts on {frame.obs_size} observation features, obs_rep on {obs_size}")
+
+
+def network_inputs(obs: torch.Tensor, offset: torch.Tensor, frame: Frame | None = None):
+    """What an agent's networks read: the observations centred at the symmetry origin, and
+    canonicalised once by ``frame`` (the ``canonical`` variant) for every network that reads them."""
+    s = obs - offset
+    return s if frame is None else frame.canonical(s)
 
 
 def split_rows(x, n: int):

@@ -47,6 +47,7 @@ from torchsym.rl.networks import (
     PlainActor,
     PlainCritic,
     check_frame,
+    network_inputs,
     split_rows,
     variant_widths,
 )
@@ -198,10 +199,7 @@ class SAC:
         return {"actor": self.actor, "critics": self.critics}
 
     def _inputs(self, obs: torch.Tensor):
-        """What the networks read: the centred observations, canonicalised once by the
-        ``canonical`` variant's frame for every network that reads them."""
-        s = obs - self.offset
-        return s if self.frame is None else self.frame.canonical(s)
+        return network_inputs(obs, self.offset, self.frame)
 
     def _policy(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         return self.actor(self._inputs(obs))

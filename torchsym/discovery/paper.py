@@ -61,7 +61,7 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
     t0 = time.perf_counter()
 
     def draw():
-        return pts[torch.randint(n, (t,), generator=gen).to(pts.device)]
+        return pts.index_select(0, torch.randint(n, (t,), generator=gen).to(pts.device))
 
     eye = torch.eye(d, dtype=torch.float64, device=pts.device)
     axes = [None] if d == 2 else [eye[i] for i in range(3)]
@@ -96,7 +96,7 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
     # reflections over each coordinate axis (2-D) / plane (3-D): negate one coordinate
     flips, described = _coordinate_flips(d)
     tests = torch.stack([draw() for _ in range(d)])  # fresh draws per candidate, (d, T, d)
-    moved = torch.einsum("kij,ktj->kti", flips.to(dtype).to(pts.device), tests.to(dtype))
+    moved = torch.matmul(tests.to(dtype), flips.to(dtype).to(pts.device).transpose(1, 2))  # (einsum: 0.1 ms more)
     conf = within(moved).double().mean(dim=1)  # outside inference mode: the report keeps it
     names = (["reflection over the y-axis (x -> -x)", "reflection over the x-axis (y -> -y)"] if d == 2 else
              ["reflection over plane yoz (x -> -x)", "reflection over plane xoz (y -> -y)",
@@ -113,7 +113,7 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
 
     @remembering
     def test(mats):
-        moved = torch.einsum("kij,tj->kti", mats.to(dtype).to(pts.device), test_pts.to(dtype))
+        moved = torch.matmul(test_pts.to(dtype), mats.to(dtype).to(pts.device).transpose(1, 2))  # (K, T, d)
         return within(moved).double().mean(dim=1).cpu()
 
     reps, conts = representatives(results)

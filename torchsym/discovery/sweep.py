@@ -163,8 +163,9 @@ def sweep_axes(
             order, lo, hi, owner = _all_segments(a, b, eps_max, axes is None, t)
         else:
             order, lo, hi, owner = _windowed_segments(a, b, eps_max, axes is None, flat_need, increment, count, t)
-        b_rows = torch.stack(b).reshape(3, -1)[:, order]
-        part = _accumulate(a_rows, b_rows, None if r is None else r.repeat(k)[order], eps_max,
+        # (index_select rather than tensor indexing throughout: 2-4x faster for these gathers)
+        b_rows = torch.stack(b).reshape(3, -1).index_select(1, order)
+        part = _accumulate(a_rows, b_rows, None if r is None else r.repeat(k).index_select(0, order), eps_max,
                            lo, hi, owner, increment, count)
         hits = part if hits is None else hits | part
     hits = hits if need is None else hits & flat_need
@@ -256,7 +257,8 @@ def _windowed_segments(a, b, eps_max, planar, need, increment, count, per_axis):
     new[1:] = (run_t[1:] != run_t[:-1]) | ((k_lo[1:] - k_hi[:-1]).double() * increment > 2 * widest[run_t[1:]])
     head = new.nonzero().flatten()
     tail = torch.cat([head[1:] - 1, head.new_tensor([new.numel() - 1])]) if head.numel() else head
-    runs = run_t[head], k_lo[head].double() * increment, k_hi[tail].double() * increment
+    runs = (run_t.index_select(0, head), k_lo.index_select(0, head).double() * increment,
+            k_hi.index_select(0, tail).double() * increment)
 
     cells = _windows(a, b, eps_max, planar, runs, 1, dense=_DENSE)
     cell_b, win, owner, block = cells if cells is not None else _windows(a, b, eps_max, planar, runs, 2)
@@ -327,22 +329,22 @@ def _windows(a, b, eps_max, planar, runs, split, dense=None):
     # azimuth windows of buffer points per (run, cell): phi_a + [lo - arc, hi + arc], split at pi
     # (the (run, cell) pairs by index: one nonzero, not a boolean mask per array)
     n_c = ok.shape[1]
-    pick = ok[run_t].reshape(-1).nonzero().squeeze(1)
+    pick = ok.index_select(0, run_t).reshape(-1).nonzero().squeeze(1)
     seg_run = torch.div(pick, n_c, rounding_mode="floor")
-    seg_t = run_t[seg_run]
+    seg_t = run_t.index_select(0, seg_run)
     flat = seg_t * n_c + (pick - seg_run * n_c)  # (test, cell)
-    seg_arc = arc.reshape(-1)[flat]
-    lo_ang = run_lo[seg_run] - seg_arc
-    length = run_hi[seg_run] - run_lo[seg_run] + 2 * seg_arc
-    seg_cell = cell.reshape(-1)[flat]
+    seg_arc = arc.reshape(-1).index_select(0, flat)
+    lo_ang = run_lo.index_select(0, seg_run) - seg_arc
+    length = (run_hi - run_lo).index_select(0, seg_run).add_(seg_arc, alpha=2)
+    seg_cell = cell.reshape(-1).index_select(0, flat)
     if dense is not None:
         # the expected points in the windows, as if every axis's points were spread like all of
         # them (an estimate: it only picks the cell size)
         per_cell = torch.bincount(cell_b.reshape(-1).long(), minlength=block).double() / cell_b.shape[0]
-        load = float((per_cell[seg_cell.long()] * length.clamp(0, two_pi)).sum()) / two_pi
+        load = float((per_cell.index_select(0, seg_cell.long()) * length.clamp(0, two_pi)).sum()) / two_pi
         if load > dense * max(1, seg_cell.numel()):
             return None  # dense: the caller asks for finer cells (the windows are not built)
-    first = torch.remainder(pa[seg_t].double() + lo_ang + math.pi, two_pi) - math.pi
+    first = torch.remainder(pa.index_select(0, seg_t).double() + lo_ang + math.pi, two_pi) - math.pi
     last = first + length
     every = length >= two_pi
     a1 = torch.where(every, -math.pi, first)
@@ -352,8 +354,9 @@ def _windows(a, b, eps_max, planar, runs, split, dense=None):
     lo_win = torch.cat([a1 + math.pi, torch.zeros_like(a1)])
     hi_win = torch.cat([b1 + math.pi, b2 + math.pi])
     keep = (hi_win >= lo_win).nonzero().squeeze(1)
-    win = torch.cat([seg_cell, seg_cell])[keep], lo_win[keep], hi_win[keep]
-    return cell_b, win, torch.cat([seg_t, seg_t])[keep], block
+    seg = torch.remainder(keep, max(1, seg_cell.numel()))  # the window's segment: either half
+    win = seg_cell.index_select(0, seg), lo_win.index_select(0, keep), hi_win.index_select(0, keep)
+    return cell_b, win, seg_t.index_select(0, seg), block
 
 
 def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):

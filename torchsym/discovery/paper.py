@@ -60,11 +60,15 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
     timings = {}
     t0 = time.perf_counter()
 
-    def draw():
-        return pts.index_select(0, torch.randint(n, (t,), generator=gen).to(pts.device))
-
     eye = torch.eye(d, dtype=torch.float64, device=pts.device)
     axes = [None] if d == 2 else [eye[i] for i in range(3)]
+    # every draw at once, in the order they are used (one per rotation family, one per
+    # reflection, one for the group's test): the same numbers as a draw per use, in 3 calls, not 21
+    draws = iter(pts.index_select(0, torch.randint(n, ((len(axes) + d + 1) * t,), generator=gen)
+                                  .to(pts.device)).split(t))
+
+    def draw():
+        return next(draws)
     buf = pts.to(dtype)
     # the grid and every membership query run without autograd's bookkeeping (see
     # scoring.grid_families); only plain tensors computed from their answers leave

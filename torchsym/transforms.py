@@ -29,6 +29,7 @@ __all__ = [
     "describe_matrix",
     "element_label",
     "perpendicular",
+    "vec_perpendicular",
     "vec_dot",
     "vec_cross",
     "mat_det",
@@ -109,6 +110,16 @@ def vec_dot(a, b) -> float:
     """The dot product of two vectors given as sequences of floats (plain Python: for the few
     small vectors of group construction, a tensor call costs more than the arithmetic)."""
     return sum(x * y for x, y in zip(a, b))
+
+
+def vec_perpendicular(u) -> list[float]:
+    """A unit vector perpendicular to the 3-vector ``u`` (a sequence of floats, any length): ``u``
+    crossed with its least-aligned coordinate axis, normalised (plain Python; the same choice as
+    :func:`perpendicular`)."""
+    i = min(range(3), key=lambda j: abs(u[j]))
+    e = vec_cross(u, [1.0 if j == i else 0.0 for j in range(3)])
+    norm = math.sqrt(vec_dot(e, e))
+    return [x / norm for x in e]
 
 
 def vec_cross(a, b) -> list[float]:

@@ -9,7 +9,7 @@ from typing import Callable
 import torch
 
 from ..groups import Group
-from ..transforms import describe_matrix, rotation_2d, rotation_3d, vec_cross, vec_dot
+from ..transforms import describe_matrix, rotation_2d, rotation_3d, vec_perpendicular
 
 __all__ = ["assemble_group", "remembering"]
 
@@ -152,15 +152,11 @@ def _coset_representative(axis: torch.Tensor, image: float, det: float) -> torch
     # plain floats: these few 3-vector operations as tensor calls cost ~0.1 ms
     if det < 0 and image < 0:
         n, sign = axis.tolist(), -1.0  # the mirror across the plane normal to the axis
-    else:  # e, a unit vector perpendicular to the axis (the axis crossed with its least coordinate axis)
-        u = axis.tolist()
-        i = min(range(3), key=lambda j: abs(u[j]))
-        e = vec_cross(u, [1.0 if j == i else 0.0 for j in range(3)])
-        norm = math.sqrt(vec_dot(e, e))
-        # a half-turn about e, or the mirror across the plane of axis and axis x e
-        n, sign = [x / norm for x in e], (1.0 if det > 0 else -1.0)
+    else:  # a half-turn about e, or the mirror across the plane of axis and axis x e
+        n, sign = vec_perpendicular(axis.tolist()), (1.0 if det > 0 else -1.0)
     # sign (2 n n^T - I): the half-turn about n (+1), the mirror across the plane normal to n (-1)
-    return torch.tensor([[sign * (2 * n[r] * n[c] - (r == c)) for c in range(3)] for r in range(3)], dtype=torch.float64)
+    return torch.tensor([[sign * (2 * n[r] * n[c] - (r == c)) for c in range(3)] for r in range(3)],
+                        dtype=torch.float64)
 
 
 def remembering(test: Callable[[torch.Tensor], torch.Tensor]) -> Callable[[torch.Tensor], torch.Tensor]:

@@ -69,6 +69,7 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
 
     def draw():
         return next(draws)
+
     buf = pts.to(dtype)
     # the grid and every membership query run without autograd's bookkeeping (see
     # scoring.grid_families); only plain tensors computed from their answers leave

@@ -22,7 +22,8 @@ _SAMPLE = 2000  # buffer points a report keeps for its figures
 def point_sample(points: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
     """Up to 2000 buffer points (float32, CPU), kept in the report for :meth:`SymmetryReport.plot`."""
     if points.shape[0] > _SAMPLE:
-        points = points.index_select(0, torch.randperm(points.shape[0], generator=generator)[:_SAMPLE].to(points.device))
+        pick = torch.randperm(points.shape[0], generator=generator)[:_SAMPLE]
+        points = points.index_select(0, pick.to(points.device))
     return points.detach().float().cpu()
 
 

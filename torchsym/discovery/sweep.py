@@ -36,7 +36,7 @@ import math
 
 import torch
 
-from ..transforms import vec_cross, vec_dot
+from ..transforms import vec_cross, vec_dot, vec_perpendicular
 from .membership import radius_levels, segment_pairs, slice_starts, sort_keys, sort_small
 from .scratch import ones, scratch
 
@@ -64,11 +64,7 @@ def _frames(axes: torch.Tensor) -> torch.Tensor:
     for u in axes.tolist():
         norm = math.sqrt(vec_dot(u, u))
         u = [x / norm for x in u]
-        i = min(range(3), key=lambda j: abs(u[j]))
-        helper = [1.0 if j == i else 0.0 for j in range(3)]
-        e1 = vec_cross(u, helper)
-        n1 = math.sqrt(vec_dot(e1, e1))
-        e1 = [x / n1 for x in e1]
+        e1 = vec_perpendicular(u)
         rows.append([e1, vec_cross(u, e1), u])
     return torch.tensor(rows, dtype=axes.dtype, device=axes.device)
 

@@ -65,7 +65,8 @@ AGENTS = {  # benchmark variant -> (train()'s agent, extra hyper-parameters)
     # the plain networks on canonical observations (a frame of the group: O(2) itself on Reacher)
     "canonical": ("canonical", {}),
     # a control: the canonical agent with a frame direction chosen without knowledge of the task
-    # (finite groups: a seeded random direction, not the spec's frame field)
+    # (finite groups: a seeded random direction; SO(2) / O(2): a seeded random equivariant
+    # reference and handedness; not the spec's frame field)
     "canonical-generic": ("canonical", {"frame": "generic"}),
 }
 CONTROLS = ("plain-wide", "canonical-generic")
@@ -330,8 +331,9 @@ def summarise(out: Path, tasks: dict[str, Task], variants, quick: bool, suffix: 
         "the equivariant agent at sqrt(|G|) x the hidden widths (about plain's parameters); "
         "plain-wide (a control, where it ran): the plain agent at those widths. canonical: the "
         "plain networks on canonical observations (a frame of the group named in brackets where "
-        "it is not the row's); canonical-generic (a control, where it ran): a finite group's "
-        "frame along a seeded random direction instead of the spec's frame field.",
+        "it is not the row's); canonical-generic (a control, where it ran): a frame chosen "
+        "without the spec's frame field (a finite group's along a seeded random direction; "
+        "O(2)'s a seeded random equivariant reference and handedness).",
         "",
         "| env | variant | reached | median steps | ratio vs plain [95% CI] | median AUC | "
         "dAUC vs plain [95% CI] | ms/step | params |",

@@ -70,6 +70,52 @@ def test_planar_frame_is_invariant_under_every_element_and_aligns_the_reference(
         torch.testing.assert_close(act2 @ rho_a.float(), act, atol=ATOL, rtol=0)
 
 
+@pytest.mark.parametrize("name", ["O(2)", "SO(2)"])
+def test_generic_planar_frame_is_invariant_and_aligns_its_own_reference(name):
+    """The task-agnostic frame (a random equivariant reference map, a random odd handedness)."""
+    spec = get_spec("Reacher-v5")
+    group = Group.o2() if name == "O(2)" else Group.so2()
+    frame = spec.frame_for(group, generic=True)
+    assert frame.reference is None and frame.reference_map.shape == (2, 10)
+    assert frame.mirror == (name == "O(2)")
+    s = reacher_obs(64, seed=2)
+    z, act = frame.canonical(s)
+    turned = z.double() @ frame.reference_map.double().T  # the reference of the canonical observation
+    assert bool((turned[:, 0] > 0).all()) and float(turned[:, 1].abs().max()) < 1e-4
+    if name == "O(2)":
+        assert bool((z @ frame.handedness_vector >= 0).all())
+    elements = o2_elements(seed=3) if name == "O(2)" else o2_elements(seed=3)[:6]
+    for g in elements:
+        rho, rho_a = spec.element_matrix(g), spec.element_matrix(g, "action")
+        z2, act2 = frame.canonical(s @ rho.T)
+        torch.testing.assert_close(z2, z, atol=ATOL, rtol=0)
+        torch.testing.assert_close(act2 @ rho_a.float(), act, atol=ATOL, rtol=0)
+    # not the spec's frame: another canonical pose
+    assert float((z - spec.frame_for(group).canonical(s).z).abs().max()) > 0.1
+
+
+def test_planar_frames_reject_bad_reference_maps_and_handedness_vectors():
+    spec = get_spec("Reacher-v5")
+    act = lambda g: spec.element_matrix(g, "action")  # noqa: E731
+    with pytest.raises(ValueError, match=r"finite \(2, 10\) tensor"):
+        PlanarFrame(spec.element_matrix, 10, torch.zeros(3, 10), act, 2)
+    bad = torch.zeros(2, 10)
+    bad[0, 1], bad[1, 3] = 1.0, 1.0  # (cos q1, sin q1): scalars, not a vector
+    with pytest.raises(ValueError, match="reference map does not transform as a planar vector"):
+        PlanarFrame(spec.element_matrix, 10, bad, act, 2)
+    pseudo = torch.zeros(2, 10)
+    pseudo[0, 2], pseudo[1, 0] = -1.0, 1.0  # the first link turned by 90 degrees: a pseudo-vector
+    PlanarFrame(spec.element_matrix, 10, pseudo, act, 2)  # fine for SO(2)
+    with pytest.raises(ValueError, match="under the mirror"):
+        PlanarFrame(spec.element_matrix, 10, pseudo, act, 2, mirror=True, handedness=5)
+    even = torch.zeros(10)
+    even[4] = 1.0  # the target's x: the mirror keeps it
+    with pytest.raises(ValueError, match="the handedness vector: the mirror"):
+        PlanarFrame(spec.element_matrix, 10, (0, 2), act, 2, mirror=True, handedness=even)
+    with pytest.raises(ValueError, match="non-zero"):
+        PlanarFrame(spec.element_matrix, 10, (0, 2), act, 2, mirror=True, handedness=torch.zeros(10))
+
+
 def test_finite_frames_of_d8_d1_and_a_permutation():
     spec = get_spec("Reacher-v5")
     group = Group.o2().discretize(8)

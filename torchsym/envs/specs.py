@@ -44,6 +44,7 @@ Example:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -394,8 +395,12 @@ class EnvSymmetrySpec:
         """A canonicalising frame of ``group`` (:mod:`torchsym.nn.canonical`) on the centred
         observation: :class:`~torchsym.nn.canonical.PlanarFrame` for SO(2) / O(2) (it needs
         :attr:`frame`), :class:`~torchsym.nn.canonical.FiniteFrame` for a finite group.
-        ``generic=True`` (finite groups): ignore :attr:`frame` and use a seeded random direction
-        over the whole observation, a choice made without knowledge of the task."""
+        ``generic=True``: ignore :attr:`frame`, a choice made without knowledge of the task: for
+        a finite group a seeded random direction over the whole observation; for SO(2) / O(2) a
+        seeded random equivariant map onto a planar vector as the reference (a random ``(2, n)``
+        matrix averaged over eight rotations and, for O(2), their mirrors: ``mean_g g^T A rho(g)``,
+        exact, as no component turns faster than the angle) and, with the mirror, a seeded random
+        vector that the mirror across the reference axis negates as the handedness."""
         from torchsym.nn.canonical import FiniteFrame, PlanarFrame
 
         if not isinstance(group, Group):
@@ -410,21 +415,24 @@ class EnvSymmetrySpec:
             if self.discrete:
                 raise ValueError(f"{self.env_id} has Discrete actions: a continuous group cannot "
                                  "permute them; discretize the group first")
-            if not self.frame:
-                raise ValueError(f"{self.env_id} spec names no frame field: a planar frame needs "
-                                 "the vector it turns onto the x-axis (EnvSymmetrySpec.frame)")
-            ref = self._field(self.frame[0])
-            if ref.kind.name not in ("vector", "planar_vector"):
-                raise ValueError(f"{self.env_id} spec: frame field {ref.name!r} must be a vector, "
-                                 f"got {ref.kind.name}")
             mirror = group.name == "O(2)"
-            hand = None
-            if mirror:
-                if len(self.frame) < 2:
-                    raise ValueError(f"{self.env_id} spec: O(2) needs a second frame field, whose "
-                                     "component across the reference axis picks the mirror")
-                hand = self._field(self.frame[1]).indices[1]
-            return PlanarFrame(lambda g: self.element_matrix(g), self.obs_size, ref.indices[:2],
+            if generic:
+                reference, hand = self._generic_planar_frame(mirror)
+            else:
+                if not self.frame:
+                    raise ValueError(f"{self.env_id} spec names no frame field: a planar frame needs "
+                                     "the vector it turns onto the x-axis (EnvSymmetrySpec.frame)")
+                ref = self._field(self.frame[0])
+                if ref.kind.name not in ("vector", "planar_vector"):
+                    raise ValueError(f"{self.env_id} spec: frame field {ref.name!r} must be a vector, "
+                                     f"got {ref.kind.name}")
+                reference, hand = ref.indices[:2], None
+                if mirror:
+                    if len(self.frame) < 2:
+                        raise ValueError(f"{self.env_id} spec: O(2) needs a second frame field, whose "
+                                         "component across the reference axis picks the mirror")
+                    hand = self._field(self.frame[1]).indices[1]
+            return PlanarFrame(lambda g: self.element_matrix(g), self.obs_size, reference,
                                lambda g: self.element_matrix(g, "action"), self.act_size,
                                mirror=mirror, handedness=hand)
         obs_rep, act_rep = self.representations(group)
@@ -438,6 +446,23 @@ class EnvSymmetrySpec:
             perms = act_rep.matrices.argmax(1)  # column i holds action i's image
             return FiniteFrame(obs_rep.matrices, act_permutations=perms, direction=direction)
         return FiniteFrame(obs_rep.matrices, act_matrices=act_rep.matrices, direction=direction)
+
+    def _generic_planar_frame(self, mirror: bool):
+        """:meth:`frame_for`'s task-agnostic planar reference map and handedness vector (seeded)."""
+        gen = torch.Generator().manual_seed(0)
+        a = torch.randn(2, self.obs_size, generator=gen, dtype=_DTYPE)
+        mirror_x = torch.diag(torch.tensor([1.0, -1.0], dtype=_DTYPE))
+        elements = []
+        for k in range(8):
+            t = 2 * math.pi * k / 8
+            r = torch.tensor([[math.cos(t), -math.sin(t)], [math.sin(t), math.cos(t)]], dtype=_DTYPE)
+            elements += [r, r @ mirror_x] if mirror else [r]  # with the mirror, equivariant under it too
+        ref = sum(g.T @ a @ self.element_matrix(g) for g in elements) / len(elements)
+        if not mirror:
+            return ref, None
+        flip = self.element_matrix(mirror_x)
+        w = torch.randn(self.obs_size, generator=gen, dtype=_DTYPE)
+        return ref, (w - flip.T @ w) / 2
 
     def representations(self, group: Group) -> tuple[Representation, Representation]:
         """``(obs_rep, act_rep)`` of ``group``; ``ValueError`` naming the field that fails.

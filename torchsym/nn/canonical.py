@@ -136,38 +136,53 @@ class PlanarFrame(Frame):
             (on observations already centred at the symmetry origin).
         obs_size: observation length.
         reference: two component indices ``(i, j)`` of the observation that transform as a planar
-            vector: the frame rotates them onto the ``+x`` axis.
+            vector: the frame rotates them onto the ``+x`` axis. Or a ``(2, obs_size)`` matrix
+            ``W`` whose rows give such a vector as a linear function of the observation
+            (``W rho_obs(R) = R W`` for every rotation ``R``), e.g. a combination of vector fields.
         act_matrix: ``g -> rho_act(g)`` on the (Box) actions; discrete actions would need a
             continuous group of permutations: not supported.
         act_size: action length.
         mirror: canonicalise reflections too (the group is O(2)).
         handedness: with ``mirror``, an observation index whose component the mirror across
-            the reference axis negates; the frame mirrors where it would be negative.
+            the reference axis negates; the frame mirrors where it would be negative. Or an
+            ``(obs_size,)`` vector ``w`` that the mirror negates: the frame mirrors where
+            ``<w, z>`` would be negative.
 
     ``ValueError`` when ``reference`` does not turn as a vector, ``handedness`` is not odd under
     the mirror, the mirror across the reference axis does not act by a sign per component, or
     the representations have components turning faster than the angle.
     """
 
-    def __init__(self, obs_matrix: Callable, obs_size: int, reference: tuple[int, int], act_matrix: Callable,
-                 act_size: int, *, mirror: bool = False, handedness: int | None = None):
+    def __init__(self, obs_matrix: Callable, obs_size: int, reference, act_matrix: Callable,
+                 act_size: int, *, mirror: bool = False, handedness=None):
         super().__init__()
         _check_sizes(obs_size, act_size)
         if not callable(obs_matrix) or not callable(act_matrix):
             raise TypeError("obs_matrix and act_matrix must be callables g -> matrix (continuous actions)")
-        ref = tuple(reference) if isinstance(reference, (tuple, list)) else None
-        if ref is None or len(ref) != 2 or not all(isinstance(i, int) and 0 <= i < obs_size for i in ref) \
-                or ref[0] == ref[1]:
-            raise ValueError(f"reference must be two distinct observation indices in [0, {obs_size}), got "
-                             f"{reference!r}")
+        # the reference as the map W from observations to the planar vector (two rows of the
+        # identity for two indices, which the frame then reads directly)
+        if isinstance(reference, torch.Tensor):
+            ref, ref_map = None, reference.detach().to(_DTYPE).cpu()
+            if ref_map.shape != (2, obs_size) or not bool(torch.isfinite(ref_map).all()):
+                raise ValueError(f"reference as a matrix must be a finite (2, {obs_size}) tensor, got shape "
+                                 f"{tuple(ref_map.shape)}")
+            label = "reference map"
+        else:
+            ref = tuple(reference) if isinstance(reference, (tuple, list)) else None
+            if ref is None or len(ref) != 2 or not all(isinstance(i, int) and 0 <= i < obs_size for i in ref) \
+                    or ref[0] == ref[1]:
+                raise ValueError(f"reference must be two distinct observation indices in [0, {obs_size}) or a "
+                                 f"(2, {obs_size}) tensor, got {reference!r}")
+            ref_map, label = torch.eye(obs_size, dtype=_DTYPE)[list(ref)], f"reference {ref}"
         self.obs_size, self.act_size, self.reference, self.mirror = obs_size, act_size, ref, bool(mirror)
+        self.register_buffer("reference_map", None if ref is not None else ref_map.float())
         obs_h = rotation_harmonics(obs_matrix, obs_size, "obs_matrix")
         act_h = rotation_harmonics(act_matrix, act_size, "act_matrix")
-        # the reference rows must turn as a planar vector: rho(R)[ref, :] = R @ rho(I)[ref, :]
+        # the reference must turn as a planar vector: W rho(R) = R W
         for t in _CHECK_ANGLES:
             rot = _matrix(obs_matrix, _planar_rotation(t), obs_size, "obs_matrix")
-            if (rot[list(ref)] - _planar_rotation(t) @ torch.eye(obs_size, dtype=_DTYPE)[list(ref)]).abs().max() > 1e-6:
-                raise ValueError(f"reference {ref} does not transform as a planar vector under rotations")
+            if (ref_map @ rot - _planar_rotation(t) @ ref_map).abs().max() > 1e-6:
+                raise ValueError(f"{label} does not transform as a planar vector under rotations")
         # rho(R_-phi) = P + cos(phi) C - sin(phi) S: the sign of S folded in, so that the frame
         # multiplies by (1, cos, sin) of the reference's own angle phi
         flip_s = torch.tensor([1.0, 1.0, -1.0], dtype=_DTYPE)[:, None, None]
@@ -178,20 +193,31 @@ class PlanarFrame(Frame):
             flip = torch.diag(torch.tensor([1.0, -1.0], dtype=_DTYPE))
             obs_m = _matrix(obs_matrix, flip, obs_size, "obs_matrix")
             act_m = _matrix(act_matrix, flip, act_size, "act_matrix")
-            if not isinstance(handedness, int) or isinstance(handedness, bool) or not 0 <= handedness < obs_size:
-                raise ValueError(f"handedness must be an observation index in [0, {obs_size}) with mirror=True, "
-                                 f"got {handedness!r}")
-            odd = torch.zeros(obs_size, dtype=_DTYPE)
-            odd[handedness] = 1.0
+            if isinstance(handedness, torch.Tensor):
+                odd = handedness.detach().to(_DTYPE).cpu()
+                if odd.shape != (obs_size,) or not bool(torch.isfinite(odd).all()) or not bool(odd.any()):
+                    raise ValueError(f"handedness as a vector must be a finite non-zero ({obs_size},) tensor, "
+                                     f"got shape {tuple(odd.shape)}")
+                what, index = "the handedness vector", None
+            else:
+                if not isinstance(handedness, int) or isinstance(handedness, bool) or not 0 <= handedness < obs_size:
+                    raise ValueError(f"handedness must be an observation index in [0, {obs_size}) or an "
+                                     f"({obs_size},) tensor with mirror=True, got {handedness!r}")
+                odd = torch.zeros(obs_size, dtype=_DTYPE)
+                odd[handedness] = 1.0
+                what, index = f"handedness {handedness}", handedness
             if (obs_m.T @ odd + odd).abs().max() > 1e-6:
-                raise ValueError(f"handedness {handedness}: the mirror across the reference axis does not "
-                                 "negate that component")
+                raise ValueError(f"{what}: the mirror across the reference axis does not negate it")
+            if (ref_map @ obs_m - flip @ ref_map).abs().max() > 1e-6:
+                raise ValueError(f"{label} does not transform as a vector under the mirror (a "
+                                 "pseudo-vector cannot orient a mirror)")
             for name, m in (("obs_matrix", obs_m), ("act_matrix", act_m)):
                 if (m - torch.diag(torch.diagonal(m))).abs().max() > 1e-9:
                     raise ValueError(f"{name} of the mirror across the reference axis must be diagonal "
                                      "(components that it keeps or negates), got "
                                      f"{[[round(v, 4) for v in row] for row in m.tolist()]}")
-            self.handedness = handedness
+            self.handedness = index
+            self.register_buffer("handedness_vector", None if index is not None else odd.float())
             self.register_buffer("obs_mirror", torch.diagonal(obs_m).float())
             self.register_buffer("act_mirror", torch.diagonal(act_m).float())  # rows of act
         elif handedness is not None:
@@ -203,11 +229,13 @@ class PlanarFrame(Frame):
         obs = obs.to(self.obs_harmonics.dtype).reshape(-1, self.obs_size)  # 2-D: no vector paths
         # (1, cos, sin) of the reference's angle; a zero reference gives (1, 0, 0), the average
         # over the rotations (P s and P_act: still exactly invariant and equivariant there)
-        trig = F.pad(F.normalize(obs[..., self.reference], dim=-1, eps=1e-30), (1, 0), value=1.0)
+        ref = obs[..., self.reference] if self.reference is not None else obs @ self.reference_map.T
+        trig = F.pad(F.normalize(ref, dim=-1, eps=1e-30), (1, 0), value=1.0)
         z = (trig.unsqueeze(-2) @ (obs @ self.obs_harmonics).unflatten(-1, (3, self.obs_size))).squeeze(-2)
         act = (trig @ self.act_harmonics).unflatten(-1, (self.act_size, self.act_size))
         if self.mirror:  # the mirror's matrices are diagonal (checked): a sign per component
-            flip = (z[..., self.handedness] < 0).unsqueeze(-1)
+            side = z[..., self.handedness] if self.handedness is not None else z @ self.handedness_vector
+            flip = (side < 0).unsqueeze(-1)
             z = z * torch.where(flip, self.obs_mirror, 1.0)
             act = act * torch.where(flip, self.act_mirror, 1.0).unsqueeze(-1)
         return Canonical(z.view(*lead, self.obs_size), act.view(*lead, self.act_size, self.act_size))

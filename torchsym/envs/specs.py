@@ -54,6 +54,7 @@ import torch
 from torchsym.groups import representations as reps
 from torchsym.groups.group import Group
 from torchsym.groups.representations import Representation, require_finite_group
+from torchsym.transforms import rotation_2d
 
 __all__ = [
     "Kind",
@@ -453,9 +454,7 @@ class EnvSymmetrySpec:
         a = torch.randn(2, self.obs_size, generator=gen, dtype=_DTYPE)
         mirror_x = torch.diag(torch.tensor([1.0, -1.0], dtype=_DTYPE))
         elements = []
-        for k in range(8):
-            t = 2 * math.pi * k / 8
-            r = torch.tensor([[math.cos(t), -math.sin(t)], [math.sin(t), math.cos(t)]], dtype=_DTYPE)
+        for r in rotation_2d(torch.arange(8, dtype=_DTYPE) * (2 * math.pi / 8), dtype=_DTYPE):
             elements += [r, r @ mirror_x] if mirror else [r]  # with the mirror, equivariant under it too
         ref = sum(g.T @ a @ self.element_matrix(g) for g in elements) / len(elements)
         if not mirror:

@@ -1,11 +1,18 @@
 # Two commands set everything up on a fresh machine:
 #   make run   - create .venv (if missing), install the pinned versions, run the main job
 #   make test  - the same bootstrap, then the whole test suite
+# Neither needs root or a Fortran compiler: escnn's dependency py3nj builds from Fortran source,
+# so where no gfortran is on PATH escnn is installed without it (escnn then computes its
+# Clebsch-Gordan coefficients numerically; every feature of torchsym works the same).
+# ESCNN_PY3NJ=yes|no overrides the detection.
 PYTHON ?= python3
-VENV := .venv
+VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-EXTRAS := dev,plot,escnn,envs
+EXTRAS := dev,plot,envs
+ESCNN_PY3NJ ?= $(if $(shell command -v gfortran 2>/dev/null),yes,no)
+# escnn's own dependencies but py3nj (escnn 1.0.11's metadata; versions from constraints.txt)
+ESCNN_DEPS := lie_learn pymanopt autograd joblib scipy
 
 .PHONY: run test bench venv clean
 
@@ -15,7 +22,16 @@ $(STAMP): pyproject.toml constraints.txt
 	# torch first and alone: pip then takes the CPU build on disk, not a multi-GB CUDA build.
 	$(PY) -m pip install --quiet -c constraints.txt torch
 	$(PY) -m pip install --quiet -c constraints.txt -e ".[$(EXTRAS)]"
+ifeq ($(ESCNN_PY3NJ),yes)
+	$(PY) -m pip install --quiet -c constraints.txt -e ".[$(EXTRAS),escnn]"
+else
+	@echo "no Fortran compiler found: installing escnn without py3nj (numerical Clebsch-Gordan)"
+	$(PY) -m pip install --quiet -c constraints.txt $(ESCNN_DEPS)
+	$(PY) -m pip install --quiet -c constraints.txt --no-deps --no-warn-conflicts escnn
+endif
 	$(PY) -c "import torch, sys; v = torch.__version__.split('+')[0]; sys.exit(0 if v == '2.13.0' else 'pip replaced torch: ' + v)"
+	$(PY) -c "import escnn.group"
+	@echo "$(ESCNN_PY3NJ)" > $(VENV)/.py3nj
 	@touch $(STAMP)
 
 venv: $(STAMP)

@@ -69,7 +69,9 @@ def _close(mats: torch.Tensor, atol: float) -> Group:
             raise ValueError("the candidates' products do not form a group table")
         # A_g <- polar(mean_h A_h^T A_{h g})
         els = _polar(torch.einsum("hji,hgjk->gik", els, els[table]) / n)
-    return Group.from_matrices(_align(els, atol), atol=1e-6)
+    # no snapping onto simple axes here: the orientation is fitted and snapped on evidence
+    # afterwards (frame.orient_group)
+    return Group.from_matrices(els, atol=1e-6)
 
 
 def _simple_axes() -> torch.Tensor:

@@ -10,6 +10,7 @@ import torch
 from ..transforms import describe_matrix, perpendicular, rotation_3d
 from .assemble import assemble_group, remembering
 from .calibration import KNN, Calibration, calibrate, decision_threshold
+from .frame import orient_group
 from .candidates import Family, grid_count, planar_families, spatial_families, symmetry_axis
 from .nearest import ScaledNearest
 from .report import FamilyResult, SymmetryReport
@@ -99,13 +100,27 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, spli
         cont = conts[0][1] if d == 2 else _refine_axis(conts[0][1], cal, step)
     group = assemble_group(d, mats, confs, cont, test, cal.threshold, atol=atol, slack=slack, refine=refine_one)
     timings["group"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    group, frame = orient_group(group, pts, test, cal.threshold, generator=gen)
+    timings["frame"] = time.perf_counter() - t0
     params = {"method": "calibrated", "scale": cal.scale, "knn": KNN, "median_radius": cal.median_radius,
               "baseline": cal.baseline, "threshold": cal.threshold, "num_tests": cal.num_tests,
               "reference_points": int(cal.folds[0].reference.shape[0]), "angle_increment": step, "snap_atol": atol,
               "seed": seed, "device": str(pts.device), "epsilon": epsilon, "split": cal.split,
-              "design_effect": cal.deff}
+              "design_effect": cal.deff, "frame": _frame_params(frame)}
+    elements = describe_elements(group, test)
+    if frame is not None:
+        for e in elements:
+            e["stderr"] = frame["fit"].element_stderr(torch.tensor(e["matrix"], dtype=torch.float64))
     return SymmetryReport("calibrated", d, n, params, [r for _, r in results],
-                          describe_elements(group, test), group, timings, point_sample(pts, gen))
+                          elements, group, timings, point_sample(pts, gen))
+
+
+def _frame_params(frame: dict | None) -> dict | None:
+    """The JSON-friendly part of :func:`orient_group`'s summary (angles in radians)."""
+    if frame is None:
+        return None
+    return {k: v for k, v in frame.items() if k != "fit"}
 
 
 def _rotation_score(axis: torch.Tensor, sub, step: float, count: int) -> float:

@@ -217,14 +217,16 @@ class SymmetryReport:
                     parts.append(f"{a:.0f}" if length == 1 else f"{a:.0f} to {b:.0f}")
                 angles = ", ".join(parts[:6]) + (" ..." if len(parts) > 6 else "")
             lines.append(f"  {fam.name:<40} {acc.numel():>6} {n_acc:>8}  {float(fam.confidence.max()):8.3f}  {angles}")
-        lines.append(f"  group: {self.group.name} (order {self.group.order})")
+        lines.append(f"  group: {self.group.name} (order {self.group.order})" + _frame_note(p.get("frame")))
         shown = self.elements[:12]
         for e in shown:
             ax = "" if e.get("axis") is None else " axis (" + ", ".join(f"{c:+.3f}" for c in e["axis"]) + ")"
             if e.get("continuous"):
                 lines.append(f"    every rotation{ax or ' (about the origin)'}")
                 continue
-            lines.append(f"    {e['kind']:<15}{ax} angle {math.degrees(e['angle']):7.2f} deg"
+            err = e.get("stderr")
+            pm = "" if not err else f" ± {math.degrees(err):.2g} deg"  # the axis', normal's or line's
+            lines.append(f"    {e['kind']:<15}{ax} angle {math.degrees(e['angle']):7.2f} deg{pm}"
                          f"  confidence {e['confidence']:.3f}")
         if len(self.elements) > len(shown):
             lines.append(f"    ... and {len(self.elements) - len(shown)} more elements")
@@ -234,3 +236,15 @@ class SymmetryReport:
 
     def __repr__(self) -> str:
         return f"SymmetryReport(method={self.method!r}, dim={self.dim}, group={self.group.name!r})"
+
+
+def _frame_note(frame: dict | None) -> str:
+    """How the group's orientation was settled (calibrated mode's frame fit)."""
+    if not frame:
+        return ""
+    err = f"frame ± {math.degrees(frame['stderr']):.2g} deg"
+    if frame["snapped"]:
+        return f"; {err}, snapped onto exact axes ({frame['snap_distance']:.2g} standard errors away)"
+    if frame["refined"]:
+        return f"; {err}, fitted (no exact frame within the error)"
+    return f"; {err}, kept as found (the fitted frame failed the test)"

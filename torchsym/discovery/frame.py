@@ -1,0 +1,420 @@
+"""The orientation of a found group, refined jointly from the buffer's boundary, with its error.
+
+Once discovery knows *which* group maps the buffer into itself, only its orientation is left to
+estimate: every element of ``G = R G0 R^T`` moves with one rotation ``R`` (one angle in 2-D, an
+axis-angle vector in 3-D). The per-element density test measures orientation badly on filled
+shapes: only points near the boundary leave the buffer under a small turn. The boundary is what
+the *support function* ``h_X(u) = max_x u . x`` sees, and a sample's support never exceeds the
+shape's. So the copies ``g X`` of a buffer under its true group all lie (up to sampling) inside
+one convex hull, while under a frame turned by ``delta`` they stick out of each other's by about
+``delta`` times the shape's size. The frame minimises the mean width of the hull of the union
+of the copies, ``F(R) = mean_u max_g h_X((R g R^T)^T u)``: ``F`` has a V-shaped minimum at the
+true frame whose position a sample pins down to about the spacing of the points *along a
+face's normal* (``~ L / N`` for ``N`` uniform points; the support's kinks at the faces carry
+it), far finer than the density overlap of one element. It needs a hull that has no more
+symmetry than the group (a shape whose hull is a disc carries no orientation in its hull: the
+fit then reports a large error and is not snapped).
+
+Standard error: the estimator is an extreme-value statistic, whose rate is not ``N^(-1/2)``
+(``N^(-1)`` on flat faces, slower on curved ones) and whose bootstrap is inconsistent. So the
+error comes from fits on *disjoint parts at two sizes*: the buffer is cut at random into halves
+and into quarters, each part fitted on its own; the spread of the parts of one cut is an honest
+variance ``s_m^2`` at size ``m`` (independent points). With ``s_m ~ m^(-beta)``,
+``s_{N/4}^2 / s_{N/2}^2 = 4^beta`` estimates the rate (clipped to ``beta`` in ``[1/2, 1]``) and
+``sigma_N^2 = s_{N/2}^2 / 4^beta``.
+
+Snapping: the exact frames near the refined one (axes and mirrors along coordinate axes and
+their diagonals; in 2-D mirror lines at multiples of 15 and 22.5 degrees and of ``pi / 2n``)
+are offered, and the nearest is taken when it lies inside the fit's confidence region at level
+``1 - SNAP_LEVEL``, so a true exact frame is refused with probability ``SNAP_LEVEL``. The
+variance comes from a few parts, so the region is Hotelling's: ``|delta|^2 / sigma^2`` against
+``r F(r, r nu)`` for ``r`` identified directions and ``nu`` degrees of freedom of the parts'
+spread (a Student-t interval in 2-D), not the chi-square one that a known variance would give. The density test cannot make this call: its
+resolution is its tolerance (degrees), so it could not refuse to snap a cloud turned by one
+degree.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from scipy.spatial import ConvexHull, QhullError
+from scipy.stats import f as f_dist
+
+from ..groups import Group
+from ..transforms import describe_matrix, rotation_2d, rotation_3d
+
+__all__ = ["FrameFit", "fit_frame", "orient_group", "snap_frame"]
+
+SNAP_LEVEL = 1e-3  # a true exact frame is refused with this probability
+# (parts, partitions): each buffer split this many times into halves and into quarters
+_PARTS = {2: ((2, 5), (4, 2)), 3: ((2, 2), (4, 1))}
+
+_MAX_COPIES = {2: 16, 3: 8}  # copies in the union: a 3-D hull's cost grows with them
+_MAX_POLLS = 40
+# radians: the search's last step (a 2-D evaluation is cheap; 3-D ones cost a 3-D hull each,
+# and 2e-5 rad is a small fraction of a 4000-point box's error)
+_TOL = {2: 1e-6, 3: 2e-5}
+
+
+def _generators(d: int, dtype, device) -> torch.Tensor:
+    """The basis of so(d): ``(1, 2, 2)`` or ``(3, 3, 3)`` skew matrices."""
+    if d == 2:
+        return torch.tensor([[[0.0, -1.0], [1.0, 0.0]]], dtype=dtype, device=device)
+    k = torch.zeros(3, 3, 3, dtype=dtype, device=device)
+    for a, (i, j) in enumerate(((2, 1), (0, 2), (1, 0))):
+        k[a, i, j], k[a, j, i] = 1.0, -1.0
+    return k
+
+
+def _exp(omega: torch.Tensor, d: int) -> torch.Tensor:
+    if d == 2:
+        return rotation_2d(omega.reshape(1), dtype=omega.dtype, device=omega.device)[0]
+    angle = omega.norm()
+    if float(angle) < 1e-15:
+        return torch.eye(3, dtype=omega.dtype, device=omega.device)
+    return rotation_3d(omega / angle, angle.reshape(1))[0]
+
+
+def _log(r: torch.Tensor) -> torch.Tensor:
+    """Axis-angle vector (3-D) or angle (2-D, shape (1,)) of a rotation matrix."""
+    if r.shape[-1] == 2:
+        return torch.atan2(r[1, 0], r[0, 0]).reshape(1)
+    info = describe_matrix(r)
+    if info["kind"] == "identity":
+        return torch.zeros(3, dtype=r.dtype, device=r.device)
+    ang = info["angle"]
+    if ang > math.pi:
+        ang -= 2 * math.pi
+    return torch.tensor(info["axis"], dtype=r.dtype, device=r.device) * ang
+
+
+def _moving(elements: torch.Tensor) -> torch.Tensor:
+    """The elements a change of frame moves (not +-I; in 2-D only the mirrors)."""
+    d = elements.shape[-1]
+    eye = torch.eye(d, dtype=elements.dtype, device=elements.device)
+    central = ((elements - eye).abs().amax(dim=(1, 2)) < 1e-9) | ((elements + eye).abs().amax(dim=(1, 2)) < 1e-9)
+    keep = ~central
+    if d == 2:
+        keep &= torch.linalg.det(elements) < 0
+    return elements[keep]
+
+
+def _identified(elements: torch.Tensor) -> torch.Tensor:
+    """``(d_so, r)`` orthonormal basis of the frame directions that change the group.
+
+    A turn ``exp(delta)`` leaves ``G`` unchanged to first order when ``[K_delta, g] = 0`` for
+    every element ``g`` (e.g. a turn about a single mirror's normal): those directions carry no
+    information and are projected out.
+    """
+    d = elements.shape[-1]
+    gens = _generators(d, elements.dtype, elements.device)
+    if elements.shape[0] == 0:
+        return torch.zeros(gens.shape[0], 0, dtype=elements.dtype, device=elements.device)
+    comm = gens[:, None] @ elements[None] - elements[None] @ gens[:, None]  # (a, K, d, d)
+    c = comm.reshape(gens.shape[0], -1).T  # (K d d, a)
+    _, s, vh = torch.linalg.svd(c, full_matrices=False)
+    return vh[s > 1e-6 * max(float(s.max()), 1e-300)].T
+
+
+@dataclass
+class FrameFit:
+    """The refined orientation of a group: ``elements = rotation @ start @ rotation.T``.
+
+    Attributes:
+        elements: ``(K, d, d)`` the group's elements in the refined frame.
+        rotation: ``(d, d)`` the change of frame applied to the starting elements.
+        covariance: ``(a, a)`` covariance of the frame's small-angle vector (radians squared;
+            ``a = 1`` in 2-D, 3 in 3-D; isotropic in the directions that change the group, zero
+            in the others).
+        basis: ``(a, r)`` the directions that change the group (the rest are not estimated).
+        rate: the estimated rate ``beta`` of the error, ``sigma ~ N^(-beta)``.
+        dof: degrees of freedom of the variance, per identified direction.
+    """
+
+    elements: torch.Tensor
+    rotation: torch.Tensor
+    covariance: torch.Tensor
+    basis: torch.Tensor
+    rate: float
+    dof: int = 0
+
+    @property
+    def stderr(self) -> float:
+        """The frame's standard error in radians, per identified direction."""
+        return float(torch.linalg.eigvalsh(self.covariance).max().clamp_min(0).sqrt())
+
+    def element_stderr(self, element: torch.Tensor) -> float:
+        """Standard error (radians) of an element's axis or mirror normal (2-D: mirror line)."""
+        info = describe_matrix(element)
+        d = element.shape[-1]
+        if d == 2 or info["axis"] is None:
+            return self.stderr if d == 2 and info["kind"] == "reflection" else 0.0
+        u = torch.tensor(info["axis"], dtype=self.covariance.dtype)
+        proj = torch.eye(3, dtype=u.dtype) - torch.outer(u, u)  # a turn about the axis leaves it
+        return float(torch.trace(proj @ self.covariance.cpu() @ proj).clamp_min(0).sqrt())
+
+
+def _hull(points: torch.Tensor) -> np.ndarray | None:
+    """The vertices of the convex hull of ``points`` (``None`` when it is flat: no volume)."""
+    p = points.detach().cpu().numpy()
+    try:
+        return p[ConvexHull(p).vertices]
+    except QhullError:
+        return None
+
+
+def _union_volume(hull: np.ndarray, moving: np.ndarray, rot: np.ndarray) -> float:
+    """Area (2-D) or volume (3-D) of the hull of ``X`` and its copies ``g X``, ``g = R m R^T``."""
+    g = rot @ moving @ rot.T  # (K, d, d)
+    copies = np.concatenate([hull[None], hull[None] @ g.transpose(0, 2, 1)]).reshape(-1, hull.shape[1])
+    return float(ConvexHull(copies).volume)
+
+
+def _turn(omega: np.ndarray) -> np.ndarray:
+    """``exp`` of a small-angle vector in numpy (the search's inner loop; torch's per-call
+    overhead would dominate these 2 x 2 and 3 x 3 products)."""
+    if omega.shape[0] == 1:
+        c, s = math.cos(omega[0]), math.sin(omega[0])
+        return np.array([[c, -s], [s, c]])
+    angle = float(np.linalg.norm(omega))
+    if angle < 1e-15:
+        return np.eye(3)
+    x, y, z = omega / angle
+    k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * (k @ k)
+
+
+def _search(hull: np.ndarray, moving: np.ndarray, basis: torch.Tensor, step: float) -> torch.Tensor:
+    """Pattern search for the rotation minimising :func:`_union_volume` in the span of ``basis``:
+    the ``2 r`` moves of size ``step`` along the basis are tried; the best improving one is taken,
+    else the step is halved, down to ``tol`` radians, in at most ``_MAX_POLLS`` rounds (a
+    curved hull's shallow minimum would otherwise take hundreds of small moves). (The objective
+    is piecewise smooth with a V-shaped minimum: gradients say little there.)"""
+    d = hull.shape[1]
+    tol = _TOL[d]
+    b = basis.numpy()
+    moves = np.concatenate([b.T, -b.T])  # (2r, a)
+    rot = np.eye(d)
+    best = _union_volume(hull, moving, rot)
+    polls = 0
+    while step > tol and polls < _MAX_POLLS:
+        cands = [_turn(step * mv) @ rot for mv in moves]
+        vals = [_union_volume(hull, moving, c) for c in cands]
+        polls += 1
+        i = int(np.argmin(vals))
+        if vals[i] < best:
+            rot, best = cands[i], vals[i]
+        else:
+            step /= 2
+    return torch.from_numpy(rot)
+
+
+def fit_frame(points: torch.Tensor, elements: torch.Tensor, *, generator: torch.Generator,
+              span: float = 0.05) -> FrameFit | None:
+    """Refine the orientation of the group ``elements`` (``(K, d, d)``) on ``points`` (``(N, d)``).
+
+    ``None`` when no change of frame moves the group (C1, Ci, 2-D rotations only) or the buffer
+    has no volume. The fit is local: ``elements`` must be within about ``span`` radians of the
+    truth (what the sweep finds is within a few degrees).
+    """
+    pts = points.detach().to(torch.float64).cpu()
+    els = elements.detach().to(torch.float64).cpu()
+    d = pts.shape[1]
+    moving = _moving(els)
+    basis = _identified(moving)
+    hull = _hull(pts)
+    if basis.shape[1] == 0 or hull is None:
+        return None
+    if moving.shape[0] > _MAX_COPIES[d]:  # an even spread of the elements
+        moving = moving[torch.linspace(0, moving.shape[0] - 1, _MAX_COPIES[d]).round().long()]
+    rot = _search(hull, moving.numpy(), basis, span / 4)
+    refined = (rot @ moving @ rot.T).numpy()
+    # the spread of estimates on disjoint parts at two sizes: the error and its rate (module doc)
+    n = pts.shape[0]
+    spread, total_dof = {}, 0
+    for k, partitions in _PARTS[d]:
+        m = n // k
+        if m < 4 * d:
+            break
+        sq, dof = torch.zeros(basis.shape[1], basis.shape[1], dtype=torch.float64), 0
+        for _ in range(partitions):
+            perm = torch.randperm(n, generator=generator)
+            est = []
+            for j in range(k):
+                sub = _hull(pts.index_select(0, perm[j * m : (j + 1) * m]))
+                if sub is not None:
+                    est.append(basis.T @ _log(_search(sub, refined, basis, span / 16)))
+            if len(est) > 1:
+                e = torch.stack(est)
+                e = e - e.mean(dim=0)
+                sq, dof = sq + e.T @ e, dof + len(est) - 1
+        if dof == 0:
+            break
+        spread[k] = sq / dof
+        total_dof += dof
+    if len(spread) < 2:
+        cov_r = torch.full((basis.shape[1], basis.shape[1]), float("inf"), dtype=torch.float64)
+        beta = float("nan")
+    else:
+        ratio = float(torch.trace(spread[4]) / max(float(torch.trace(spread[2])), 1e-300))
+        ratio = min(4.0, max(2.0, ratio))  # 4^beta, beta in [1/2, 1]
+        beta = math.log(ratio, 4)
+        # isotropic in the identified directions: a few parts cannot estimate a 3 x 3 covariance
+        r = basis.shape[1]
+        cov_r = torch.eye(r, dtype=torch.float64) * float(torch.trace(spread[2])) / (r * ratio)
+    cov = basis @ cov_r @ basis.T
+    return FrameFit(rot @ els @ rot.T, rot, cov, basis, beta, total_dof if len(spread) == 2 else 0)
+
+
+# --------------------------------------------------------------------------- snapping
+
+def _simple_axes(dtype) -> torch.Tensor:
+    v = torch.tensor([p for p in itertools.product((-1.0, 0.0, 1.0), repeat=3) if any(p)], dtype=dtype)
+    return v / v.norm(dim=1, keepdim=True)
+
+
+def _snap_rotation_2d(elements: torch.Tensor) -> torch.Tensor | None:
+    mirrors = elements[torch.linalg.det(elements) < 0]
+    if mirrors.shape[0] == 0:
+        return None
+    rots = elements.shape[0] - mirrors.shape[0]
+    psi = [describe_matrix(m)["angle"] for m in mirrors]
+    steps = [math.pi / 12, math.pi / (2 * rots), math.pi / 8]
+    best = None
+    for p in psi:
+        for s in steps:
+            t = round(p / s) * s
+            if best is None or abs(t - p) < abs(best):
+                best = t - p
+    return rotation_2d(torch.tensor([best], dtype=elements.dtype), dtype=elements.dtype)[0]
+
+
+def _snap_rotation_3d(elements: torch.Tensor) -> torch.Tensor | None:
+    """The rotation taking every element's axis (or mirror normal) onto the nearest simple
+    direction at once (a least-squares fit of the axes, Kabsch), if that makes all of them exact;
+    else ``None``."""
+    simple = _simple_axes(elements.dtype)
+    axes = [torch.tensor(i["axis"], dtype=elements.dtype) for i in map(describe_matrix, elements)
+            if i["axis"] is not None]
+    if not axes:
+        return None
+    a = torch.stack(axes)  # (K, 3)
+    cos = a @ simple.T
+    t = simple[cos.abs().argmax(dim=1)]
+    t = t * torch.sign((t * a).sum(dim=1, keepdim=True))  # the target on the axis's side
+    u, _, vh = torch.linalg.svd(t.T @ a)
+    q = u @ torch.diag(torch.tensor([1.0, 1.0, float(torch.linalg.det(u @ vh))], dtype=a.dtype)) @ vh
+    if float((a @ q.T - t).abs().max()) > 0.05:  # the axes are not one turn away from simple ones
+        return None
+    return q
+
+
+def _rotation_between(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """The smallest rotation taking unit vector ``a`` to unit vector ``b``."""
+    axis = torch.linalg.cross(a, b)
+    s, c = float(axis.norm()), float(a @ b)
+    if s < 1e-15:
+        return torch.eye(3, dtype=a.dtype)
+    return rotation_3d(axis / s, torch.tensor([math.atan2(s, c)], dtype=a.dtype))[0]
+
+
+def snap_frame(fit: FrameFit) -> tuple[torch.Tensor, float] | None:
+    """The exact frame nearest the refined one, if the fit cannot tell them apart.
+
+    Returns ``(Q, distance)`` with ``Q @ fit.elements @ Q.T`` the snapped group and ``distance``
+    the Mahalanobis distance in standard errors, or ``None`` when the nearest exact frame lies
+    farther than the fit's ``1 - SNAP_LEVEL`` confidence region reaches (or there is none).
+    """
+    els = fit.elements.cpu()
+    d = els.shape[-1]
+    q = _snap_rotation_2d(els) if d == 2 else _snap_rotation_3d(els)
+    if q is None:
+        return None
+    return _within_error(fit, q)
+
+
+def _within_error(fit: FrameFit, q: torch.Tensor) -> tuple[torch.Tensor, float] | None:
+    """``(q, distance)`` when the turn ``q`` lies inside the fit's confidence region, else ``None``."""
+    delta = fit.basis.T @ _log(q)  # the identified part of the snapping turn
+    cov = fit.basis.T @ fit.covariance @ fit.basis
+    # a floor of 1e-9 rad: a noise-free buffer still allows the snap of round-off
+    cov = cov + torch.eye(cov.shape[0], dtype=cov.dtype) * 1e-18
+    dist = float((delta @ torch.linalg.solve(cov, delta)).clamp_min(0).sqrt())
+    r = delta.numel()
+    if fit.dof == 0 or dist**2 > r * float(f_dist.ppf(1 - SNAP_LEVEL, r, r * fit.dof)):
+        return None
+    return q, dist
+
+
+# --------------------------------------------------------------------------- the group's frame
+
+_CONTINUOUS_TURNS = 4  # a continuous group is fitted through this many rotations per coset
+
+
+def _passes(test, threshold: float, mats: torch.Tensor) -> bool:
+    return mats.shape[0] == 0 or bool((test(mats) >= threshold).all())
+
+
+def orient_group(group: Group, points: torch.Tensor, test, threshold: float, *,
+                 generator: torch.Generator) -> tuple[Group, dict | None]:
+    """Refine the found ``group``'s orientation on ``points`` and snap it where the fit allows.
+
+    The refined (and the snapped) group must still pass the calibrated ``test`` on every element,
+    else the previous one is kept. Returns the group and a summary: ``stderr`` (radians, per
+    identified direction), ``rate``, ``refined``, ``snapped``, ``snap_distance`` (standard errors
+    in the Mahalanobis sense; ``None`` when nothing was near) and ``fit`` (the :class:`FrameFit`,
+    not serialised); ``None`` when the group has no orientation to fit.
+    """
+    if group.is_finite and group.order == 1:
+        return group, None
+    if not group.is_finite and group.dim == 2:
+        return group, None  # every rotation about the origin: no orientation
+    els = group.elements if group.is_finite else group.discretize(_CONTINUOUS_TURNS).elements
+    fit = fit_frame(points, els, generator=generator)
+    if fit is None:
+        return group, None
+    info = {"stderr": fit.stderr, "rate": fit.rate, "refined": False, "snapped": False,
+            "snap_distance": None, "fit": fit}
+
+    def rebuild(rot: torch.Tensor) -> Group | None:
+        try:
+            if group.is_finite:
+                return Group.from_matrices(rot @ group.elements @ rot.T, atol=1e-6)
+            reps = group.coset_representatives
+            return Group.continuous(axis=rot @ group.axis, extra=rot @ reps[1:] @ rot.T if reps.shape[0] > 1
+                                    else None, dim=3, atol=1e-6)
+        except ValueError:
+            return None
+
+    def checked(candidate: Group | None) -> bool:
+        if candidate is None:
+            return False
+        mats = candidate.elements if candidate.is_finite else candidate.discretize(_CONTINUOUS_TURNS).elements
+        return _passes(test, threshold, mats[1:])
+
+    refined = rebuild(fit.rotation)
+    if not checked(refined):
+        return group, info
+    info["refined"] = True
+    snap = snap_frame(fit) if group.is_finite else _snap_axis(fit, group.axis)
+    if snap is not None:
+        q, info["snap_distance"] = snap
+        snapped = rebuild(q @ fit.rotation)
+        if checked(snapped):
+            info["snapped"] = True
+            return snapped, info
+    return refined, info
+
+
+def _snap_axis(fit: FrameFit, axis: torch.Tensor) -> tuple[torch.Tensor, float] | None:
+    """:func:`snap_frame` for a continuous group: its (refined) axis onto the nearest simple one."""
+    u = fit.rotation @ axis.to(fit.rotation.dtype)
+    simple = _simple_axes(u.dtype)
+    s = simple[int(torch.argmax(simple @ u))]
+    q = _rotation_between(u, s)
+    return _within_error(fit, q)

@@ -154,3 +154,10 @@ def test_snap_refuses_what_the_error_cannot_cover():
     assert snap_frame(fit) is None  # the band's mirror is known to ~0.001 degrees: 0.5 is far
     info = describe_matrix(fit.elements[1])
     assert abs(math.degrees(info["angle"]) - 90.5) < 0.01
+
+
+@pytest.mark.parametrize("size,seed", [(1000, 5), (2000, 6), (5000, 7)])
+def test_inverted_pendulum_mirror_is_exactly_x_to_minus_x(size, seed):
+    report = torchsym.discover("InvertedPendulum-v5", buffer_size=size, seed=seed, progress=False)
+    mirror = torch.diag(torch.tensor([-1.0, 1.0], dtype=torch.float64))
+    assert report.group.order == 2 and torch.equal(report.group.elements[1], mirror)

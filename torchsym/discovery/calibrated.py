@@ -9,7 +9,7 @@ import torch
 
 from ..transforms import describe_matrix, perpendicular, rotation_3d
 from .assemble import assemble_group, remembering
-from .calibration import KNN, Calibration, calibrate, decision_threshold
+from .calibration import BLOCKS, KNN, Calibration, calibrate, decision_threshold
 from .frame import orient_group
 from .candidates import Family, grid_count, planar_families, spatial_families, symmetry_axis
 from .nearest import ScaledNearest
@@ -101,7 +101,8 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, spli
     group = assemble_group(d, mats, confs, cont, test, cal.threshold, atol=atol, slack=slack, refine=refine_one)
     timings["group"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    group, frame = orient_group(group, pts, test, cal.threshold, generator=gen)
+    blocks = torch.arange(n) * BLOCKS // n if cal.split == "blocks" else None  # as calibrate's split
+    group, frame = orient_group(group, pts, test, cal.threshold, generator=gen, blocks=blocks)
     timings["frame"] = time.perf_counter() - t0
     params = {"method": "calibrated", "scale": cal.scale, "knn": KNN, "median_radius": cal.median_radius,
               "baseline": cal.baseline, "threshold": cal.threshold, "num_tests": cal.num_tests,

@@ -214,13 +214,28 @@ def _search(hull: np.ndarray, moving: np.ndarray, basis: torch.Tensor, step: flo
     return torch.from_numpy(rot)
 
 
+def _parts(n: int, k: int, blocks: torch.Tensor | None, generator: torch.Generator) -> list[torch.Tensor]:
+    """A random cut of ``n`` rows into ``k`` disjoint parts of equal size, or of whole blocks."""
+    if blocks is None:
+        perm = torch.randperm(n, generator=generator)
+        m = n // k
+        return [perm[j * m : (j + 1) * m] for j in range(k)]
+    ids = torch.randperm(int(blocks.max()) + 1, generator=generator)
+    return [torch.isin(blocks, ids[j::k]).nonzero().flatten() for j in range(k)]
+
+
 def fit_frame(points: torch.Tensor, elements: torch.Tensor, *, generator: torch.Generator,
-              span: float = 0.05) -> FrameFit | None:
+              span: float = 0.05, blocks: torch.Tensor | None = None) -> FrameFit | None:
     """Refine the orientation of the group ``elements`` (``(K, d, d)``) on ``points`` (``(N, d)``).
 
     ``None`` when no change of frame moves the group (C1, Ci, 2-D rotations only) or the buffer
     has no volume. The fit is local: ``elements`` must be within about ``span`` radians of the
     truth (what the sweep finds is within a few degrees).
+
+    ``blocks`` (``(N,)`` integer block of each row, e.g. the episodes of a buffer in trajectory
+    order) makes the parts of the error estimate whole blocks: the extremes of a trajectory
+    buffer come in runs (a walk that reached a corner puts many points there), so parts cut
+    across trajectories would share them and understate the error.
     """
     pts = points.detach().to(torch.float64).cpu()
     els = elements.detach().to(torch.float64).cpu()
@@ -238,15 +253,13 @@ def fit_frame(points: torch.Tensor, elements: torch.Tensor, *, generator: torch.
     n = pts.shape[0]
     spread, total_dof = {}, 0
     for k, partitions in _PARTS[d]:
-        m = n // k
-        if m < 4 * d:
+        if n // k < 4 * d or (blocks is not None and int(blocks.max()) + 1 < 2 * k):
             break
         sq, dof = torch.zeros(basis.shape[1], basis.shape[1], dtype=torch.float64), 0
         for _ in range(partitions):
-            perm = torch.randperm(n, generator=generator)
             est = []
-            for j in range(k):
-                sub = _hull(pts.index_select(0, perm[j * m : (j + 1) * m]))
+            for rows in _parts(n, k, blocks, generator):
+                sub = _hull(pts.index_select(0, rows))
                 if sub is not None:
                     est.append(basis.T @ _log(_search(sub, refined, basis, span / 16)))
             if len(est) > 1:
@@ -361,21 +374,22 @@ def _passes(test, threshold: float, mats: torch.Tensor) -> bool:
 
 
 def orient_group(group: Group, points: torch.Tensor, test, threshold: float, *,
-                 generator: torch.Generator) -> tuple[Group, dict | None]:
+                 generator: torch.Generator, blocks: torch.Tensor | None = None) -> tuple[Group, dict | None]:
     """Refine the found ``group``'s orientation on ``points`` and snap it where the fit allows.
 
     The refined (and the snapped) group must still pass the calibrated ``test`` on every element,
     else the previous one is kept. Returns the group and a summary: ``stderr`` (radians, per
     identified direction), ``rate``, ``refined``, ``snapped``, ``snap_distance`` (standard errors
     in the Mahalanobis sense; ``None`` when nothing was near) and ``fit`` (the :class:`FrameFit`,
-    not serialised); ``None`` when the group has no orientation to fit.
+    not serialised); ``None`` when the group has no orientation to fit. ``blocks``: as
+    :func:`fit_frame`.
     """
     if group.is_finite and group.order == 1:
         return group, None
     if not group.is_finite and group.dim == 2:
         return group, None  # every rotation about the origin: no orientation
     els = group.elements if group.is_finite else group.discretize(_CONTINUOUS_TURNS).elements
-    fit = fit_frame(points, els, generator=generator)
+    fit = fit_frame(points, els, generator=generator, blocks=blocks)
     if fit is None:
         return group, None
     info = {"stderr": fit.stderr, "rate": fit.rate, "refined": False, "snapped": False,

@@ -1,6 +1,7 @@
 """The command line, end to end in a temporary folder."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -141,3 +142,47 @@ def test_train_errors():
         main(["train", "Hopper-v5", "--quiet"])
     with pytest.raises(SystemExit, match="steps must be an int >= 1, got 0"):
         main(["train", "CartPole-v1", "--steps", "0", "--quiet"])
+
+
+def _exit_code(argv, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(argv)
+    return info.value.code, capsys.readouterr().err
+
+
+def test_unreadable_inputs_and_outputs_are_one_line_and_status_2_before_any_work(tmp_path, capsys):
+    empty, corrupt, folder = tmp_path / "empty.pt", tmp_path / "corrupt.pt", tmp_path / "folder"
+    empty.write_bytes(b"")
+    corrupt.write_bytes(b"\x80\x02not a pickle at all")
+    folder.mkdir()
+    (tmp_path / "bad.npy").write_bytes(b"garbage")
+    a_file = tmp_path / "a_file"
+    a_file.write_text("x")
+    cases = [
+        (["discover", str(empty)], "cannot read"),
+        (["discover", str(corrupt)], "cannot read"),
+        (["discover", str(tmp_path / "bad.npy")], "cannot read"),
+        (["discover", str(folder)], "must be a file"),
+        (["discover", "--demo", "square", "--out", str(a_file)], "is a file, not a folder"),
+        (["discover", "--demo", "square", "--buffer-size", "0"], "--buffer-size must be an integer >= 4"),
+        (["verify", "InvertedPendulum-v5", "--group", str(folder)], "must be a file"),
+        (["train", "InvertedPendulum-v5", "--group", str(folder)], "must be a file"),
+    ]
+    np.save(tmp_path / "pts.npy", demo_points("square", 300).numpy())
+    cases.append((["discover", str(tmp_path / "pts.npy"), "--buffer-size", "500"], "not to a points file"))
+    for argv, message in cases:
+        code, err = _exit_code(argv, capsys)
+        assert code == 2, argv
+        assert err.startswith("torchsym: error: ") and message in err and err.count("\n") == 1, (argv, err)
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write anywhere")
+def test_an_out_folder_that_cannot_be_written_fails_before_the_work(tmp_path, capsys):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        code, err = _exit_code(["discover", "--demo", "cube", "--out", str(locked / "run")], capsys)
+    finally:
+        locked.chmod(0o700)
+    assert code == 2 and "not writable" in err

@@ -15,9 +15,16 @@ def resolve_device(device, fallback: torch.device | None = None) -> torch.device
     if device is None:
         return fallback if fallback is not None else torch.device("cpu")
     try:
-        return torch.device(device)
+        dev = torch.device(device)
     except (RuntimeError, TypeError) as exc:
         raise ValueError(f"device must be a torch device or its name, got {device!r}") from exc
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"device={device!r}: this torch build or machine has no CUDA device")
+    if dev.type == "cuda" and dev.index is not None and dev.index >= torch.cuda.device_count():
+        raise ValueError(f"device={device!r}: only {torch.cuda.device_count()} CUDA device(s) here")
+    if dev.type == "mps" and not torch.backends.mps.is_available():
+        raise ValueError(f"device={device!r}: MPS is not available here")
+    return dev
 
 
 def as_points(points, *, name: str = "points", device=None, min_points: int = 4) -> torch.Tensor:

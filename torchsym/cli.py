@@ -9,21 +9,42 @@ from pathlib import Path
 __all__ = ["main"]
 
 
+class CLIError(SystemExit):
+    """A usage or input error: ``main`` prints ``torchsym: error: <message>`` and exits with 2."""
+
+    def __init__(self, message: str):
+        super().__init__(2)
+        self.message = message
+
+    def __str__(self) -> str:
+        return self.message
+
+
+def _readable_file(path: str, what: str) -> Path:
+    p = Path(path)
+    if not p.exists():
+        raise CLIError(f"no such file: {path}")
+    if p.is_dir():
+        raise CLIError(f"{what} must be a file, got the directory {path}")
+    return p
+
+
 def _load_points(path: str):
     import numpy as np
     import torch
 
-    p = Path(path)
-    if not p.exists():
-        raise SystemExit(f"torchsym: error: no such file: {path}")
-    if p.suffix == ".npy":
-        return np.load(p, allow_pickle=False)
-    if p.suffix == ".pt":
-        obj = torch.load(p, map_location="cpu", weights_only=True)
-        if not isinstance(obj, torch.Tensor):
-            raise SystemExit(f"torchsym: error: {path} does not hold a tensor")
-        return obj
-    raise SystemExit(f"torchsym: error: points file must end in .npy or .pt, got {path}")
+    p = _readable_file(path, "the points")
+    if p.suffix not in (".npy", ".pt"):
+        raise CLIError(f"points file must end in .npy or .pt, got {path}")
+    try:
+        obj = np.load(p, allow_pickle=False) if p.suffix == ".npy" else torch.load(p, map_location="cpu",
+                                                                                    weights_only=True)
+    except Exception as exc:  # noqa: BLE001 - any failure to read is the same answer: not a points file
+        first = (str(exc).strip().splitlines() or [""])[0]  # torch's messages run over many lines
+        raise CLIError(f"cannot read {path} as a {p.suffix} array: {type(exc).__name__}: {first}") from None
+    if not isinstance(obj, (torch.Tensor, np.ndarray)):
+        raise CLIError(f"{path} does not hold a tensor")
+    return obj
 
 
 def _is_points_file(target: str) -> bool:
@@ -35,24 +56,28 @@ def _discover(args) -> int:
     from .datasets import demo_points
 
     if args.demo is not None and args.target is not None:
-        raise SystemExit("torchsym: error: give either ENV_ID / POINTS or --demo, not both")
+        raise CLIError("give either ENV_ID / POINTS or --demo, not both")
     out = _check_out(args)
+    if args.buffer_size is not None and args.buffer_size < 4:
+        raise CLIError(f"--buffer-size must be an integer >= 4, got {args.buffer_size}")
     kwargs = dict(method=args.method, epsilon=args.epsilon, threshold=args.threshold, num_tests=args.num_tests,
                   seed=args.seed, device=args.device, split=args.split)
     try:
         if args.demo is not None:
-            n = args.buffer_size or 2000
+            n = 2000 if args.buffer_size is None else args.buffer_size
             target, source = demo_points(args.demo, n, seed=args.seed), f"built-in demo {args.demo!r} ({n} points)"
         elif args.target is not None and _is_points_file(args.target):
+            if args.buffer_size is not None:
+                raise CLIError("--buffer-size applies to an env id or --demo, not to a points file")
             target, source = _load_points(args.target), args.target
         else:
             env_id = args.target or "Reacher-v5"
-            n = args.buffer_size or 1000
+            n = 1000 if args.buffer_size is None else args.buffer_size
             target, source = env_id, f"{env_id}: {n} end-effector points ({args.source})"
             kwargs.update(buffer_size=n, source=args.source, progress=not args.quiet)
         report = discover(target, **kwargs)
     except (ValueError, TypeError, ImportError) as exc:
-        raise SystemExit(f"torchsym: error: {exc}")
+        raise CLIError(f"{exc}")
     print(f"source: {source}")
     print(report)
     if out is not None:
@@ -86,9 +111,25 @@ def _write_outputs(report, out: Path) -> None:
 
 
 def _check_out(args) -> Path | None:
+    """The output folder, checked before any work: a folder (or creatable), writable, and empty
+    unless ``--force``."""
+    import os
+    import tempfile
+
     out = Path(args.out) if args.out else None
-    if out is not None and out.exists() and any(out.iterdir()) and not args.force:
-        raise SystemExit(f"torchsym: error: --out {out} exists and is not empty (use --force to overwrite)")
+    if out is None:
+        return None
+    if out.exists() and not out.is_dir():
+        raise CLIError(f"--out {out} is a file, not a folder")
+    if out.exists() and any(out.iterdir()) and not args.force:
+        raise CLIError(f"--out {out} exists and is not empty (use --force to overwrite)")
+    existing = out if out.exists() else next((p for p in out.parents if p.exists()), Path("."))
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise CLIError(f"--out {out} is not writable ({existing} does not let this user write)")
+    try:  # the real test: permissions can say yes on a read-only file system
+        tempfile.TemporaryFile(dir=existing).close()
+    except OSError as exc:
+        raise CLIError(f"--out {out} is not writable: {exc.strerror}") from None
     return out
 
 
@@ -106,10 +147,9 @@ def _verify_group(args):
             group = group.discretize(args.discretize)
             how += f", discretised to {group.name}"
         return group, how
-    path = Path(args.group)
-    if not path.exists():
-        raise SystemExit(f"torchsym: error: --group must be default, discover or a group.json file; "
-                         f"no such file: {path}")
+    if not Path(args.group).exists():
+        raise CLIError(f"--group must be default, discover or a group.json file; no such file: {args.group}")
+    path = _readable_file(args.group, "--group")
     group = Group.load(path)
     if not group.is_finite:
         group = group.discretize(args.discretize)
@@ -125,7 +165,7 @@ def _verify(args) -> int:
         report = verify(args.env_id, group, num_states=args.states, horizon=args.horizon,
                         seed=args.seed, progress=not args.quiet)
     except (ValueError, TypeError, ImportError) as exc:
-        raise SystemExit(f"torchsym: error: {exc}")
+        raise CLIError(f"{exc}")
     print(f"group: {how}")
     print(report)
     if out is not None:
@@ -142,17 +182,16 @@ def _train(args) -> int:
         if args.group is not None:
             from . import Group
 
-            path = Path(args.group)
-            if not path.exists():
-                raise SystemExit(f"torchsym: error: no such group file: {path}")
-            group = Group.load(path)
+            if not Path(args.group).exists():
+                raise CLIError(f"no such group file: {args.group}")
+            group = Group.load(_readable_file(args.group, "--group"))
             if not group.is_finite and args.agent != "canonical":  # a frame can use it as it is
                 group = group.discretize(args.discretize)
         result = train(args.env_id, args.agent, steps=args.steps, seed=args.seed, out=out,
                        group=group, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
                        progress=not args.quiet)
     except (ValueError, TypeError, ImportError) as exc:
-        raise SystemExit(f"torchsym: error: {exc}")
+        raise CLIError(f"{exc}")
     print(f"{args.env_id} {args.agent} seed {args.seed}: {args.steps} steps, "
           f"final evaluation return {result.eval_returns[-1]:.2f}, mean over the run "
           f"{result.auc():.2f}, {result.ms_per_step:.2f} ms per step")
@@ -238,7 +277,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    return args.func(args)
+    try:
+        return args.func(args)
+    except CLIError as exc:
+        print(f"torchsym: error: {exc.message}", file=sys.stderr)
+        raise
+    except KeyboardInterrupt:
+        print("torchsym: interrupted", file=sys.stderr)
+        raise SystemExit(130) from None
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ from .report import SymmetryReport
 __all__ = ["discover"]
 
 METHODS = ("calibrated", "paper")
+SOURCES = ("explore", "kinematics")
 
 
 def _validate(method, epsilon, threshold, num_tests, angle_increment, seed):
@@ -26,8 +27,10 @@ def _validate(method, epsilon, threshold, num_tests, angle_increment, seed):
     inc = check_positive(angle_increment, "angle_increment", allow_none=False)
     if inc >= 2 * math.pi:
         raise ValueError(f"angle_increment must be < 2*pi, got {angle_increment!r}")
-    check_int(seed, "seed", minimum=0, allow_none=False)
-    return epsilon, threshold, num_tests, inc
+    seed = check_int(seed, "seed", minimum=0, allow_none=False)
+    if seed >= 2**63:
+        raise ValueError(f"seed must be < 2**63, got {seed!r}")
+    return epsilon, threshold, num_tests, inc, seed
 
 
 def discover(points, *, method: str = "calibrated", epsilon: float | None = None,
@@ -74,18 +77,24 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
     Returns:
         A :class:`SymmetryReport`; ``report.group`` is the exact group found.
     """
-    epsilon, threshold, num_tests, inc = _validate(method, epsilon, threshold, num_tests, angle_increment, seed)
+    epsilon, threshold, num_tests, inc, seed = _validate(method, epsilon, threshold, num_tests, angle_increment, seed)
+    if source not in SOURCES:
+        raise ValueError(f"source must be one of {SOURCES}, got {source!r}")
+    if not isinstance(progress, bool):
+        raise TypeError(f"progress must be True or False, got {progress!r}")
+    if not isinstance(points, str) and source != "explore":
+        raise ValueError("source applies to an env id, not to a given point buffer")
     if split is not None and split not in SPLITS:
         raise ValueError(f"split must be one of {SPLITS} or None, got {split!r}")
     if split is not None and method == "paper":
         raise ValueError("split applies to method='calibrated' (the paper's test has no held-out half)")
     if split is None:
         split = "blocks" if isinstance(points, str) and source == "explore" else "random"
+    dev = resolve_device(device, points.device if isinstance(points, torch.Tensor) else None)
     if isinstance(points, str):
         points = _collect(points, buffer_size, source, seed, progress)
     elif buffer_size is not None:
         raise ValueError("buffer_size applies to an env id, not to a given point buffer")
-    dev = resolve_device(device, points.device if isinstance(points, torch.Tensor) else None)
     pts = as_points(points, device=dev)
     gen = torch.Generator().manual_seed(seed)  # every random draw goes through it
     if method == "paper":
@@ -95,8 +104,6 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
 
 def _collect(env_id: str, buffer_size, source: str, seed: int, progress: bool):
     buffer_size = check_int(buffer_size, "buffer_size", minimum=4)
-    if source not in ("explore", "kinematics"):
-        raise ValueError(f"source must be 'explore' or 'kinematics', got {source!r}")
     try:
         from ..envs import collect, sample_kinematics
     except ImportError as exc:

@@ -39,7 +39,32 @@ def _dedupe_axes(axes: list[torch.Tensor], tol: float = 1e-3) -> list[torch.Tens
     return out
 
 
+def _distinct_unit(pts: torch.Tensor) -> tuple[torch.Tensor, float]:
+    """The distinct rows of ``pts`` in order of first occurrence, divided by their RMS norm.
+
+    Duplicates would land on both sides of the reference / held-out split, where the identity
+    matches them exactly and the tolerance shrinks (a buffer repeated twice then loses true
+    symmetries); without them a repeated buffer is the original. The test is about where the
+    buffer is, so multiplicity carries nothing it needs. The scale: every step is then the same
+    for ``c * X`` whatever ``c`` (the maps fix the origin), and no distance over- or underflows.
+    """
+    n = pts.shape[0]
+    uniq, inverse = torch.unique(pts, dim=0, return_inverse=True)
+    if uniq.shape[0] < n:
+        first = torch.full((uniq.shape[0],), n, dtype=torch.long, device=pts.device)
+        first = first.scatter_reduce(0, inverse, torch.arange(n, device=pts.device), reduce="amin")
+        pts = pts.index_select(0, first.sort().values)
+    if pts.shape[0] < 4:
+        raise ValueError(f"points has {pts.shape[0]} distinct row(s) among {n}: need at least 4 distinct points")
+    scale = float(pts.double().norm(dim=1).pow(2).mean().sqrt())
+    return (pts.double() / scale).to(pts.dtype), scale
+
+
 def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, split="random") -> SymmetryReport:
+    given = pts
+    pts, unit = _distinct_unit(pts)
+    if epsilon is not None:
+        epsilon = epsilon / unit
     n, d = pts.shape
     timings = {}
     t0 = time.perf_counter()
@@ -104,17 +129,18 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, spli
     blocks = torch.arange(n) * BLOCKS // n if cal.split == "blocks" else None  # as calibrate's split
     group, frame = orient_group(group, pts, test, cal.threshold, generator=gen, blocks=blocks)
     timings["frame"] = time.perf_counter() - t0
-    params = {"method": "calibrated", "scale": cal.scale, "knn": KNN, "median_radius": cal.median_radius,
+    params = {"method": "calibrated", "scale": cal.scale, "knn": KNN, "median_radius": cal.median_radius * unit,
               "baseline": cal.baseline, "threshold": cal.threshold, "num_tests": cal.num_tests,
               "reference_points": int(cal.folds[0].reference.shape[0]), "angle_increment": step, "snap_atol": atol,
-              "seed": seed, "device": str(pts.device), "epsilon": epsilon, "split": cal.split,
+              "seed": seed, "device": str(pts.device), "epsilon": None if epsilon is None else epsilon * unit,
+              "split": cal.split, "distinct_points": n, "duplicates": given.shape[0] - n,
               "design_effect": cal.deff, "frame": _frame_params(frame)}
     elements = describe_elements(group, test)
     if frame is not None:
         for e in elements:
             e["stderr"] = frame["fit"].element_stderr(torch.tensor(e["matrix"], dtype=torch.float64))
-    return SymmetryReport("calibrated", d, n, params, [r for _, r in results],
-                          elements, group, timings, point_sample(pts, gen))
+    return SymmetryReport("calibrated", d, given.shape[0], params, [r for _, r in results],
+                          elements, group, timings, point_sample(given, gen))
 
 
 def _frame_params(frame: dict | None) -> dict | None:

@@ -305,7 +305,7 @@ def test_discover_takes_an_env_id():
     assert rep.params["split"] == "blocks"  # the explored buffer is in stream order
     kin = torchsym.discover("Reacher-v5", buffer_size=600, source="kinematics")
     assert kin.group.name == "O(2)" and kin.params["split"] == "random"
-    with pytest.raises(ValueError, match="source must be 'explore' or 'kinematics'"):
+    with pytest.raises(ValueError, match="source must be one of \\('explore', 'kinematics'\\)"):
         torchsym.discover("Reacher-v5", buffer_size=600, source="magic")
     with pytest.raises(ValueError, match="buffer_size applies to an env id"):
         torchsym.discover(torch.zeros(10, 2), buffer_size=5)

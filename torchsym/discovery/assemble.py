@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import itertools
-import math
 from typing import Callable
 
 import torch
 
 from ..groups import Group
-from ..transforms import describe_matrix, rotation_2d, rotation_3d, vec_perpendicular
+from ..transforms import vec_perpendicular
 
 __all__ = ["assemble_group", "remembering"]
 
@@ -72,73 +70,6 @@ def _close(mats: torch.Tensor, atol: float) -> Group:
     # no snapping onto simple axes here: the orientation is fitted and snapped on evidence
     # afterwards (frame.orient_group)
     return Group.from_matrices(els, atol=1e-6)
-
-
-def _simple_axes() -> torch.Tensor:
-    v = torch.tensor([p for p in itertools.product((-1.0, 0.0, 1.0), repeat=3) if any(p)], dtype=torch.float64)
-    return v / v.norm(dim=1, keepdim=True)
-
-
-def _rotation_between(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """The smallest rotation taking unit vector ``a`` to unit vector ``b``."""
-    axis = torch.linalg.cross(a, b)
-    s, c = float(axis.norm()), float(a @ b)
-    if s < 1e-15:
-        return torch.eye(3, dtype=torch.float64)
-    return rotation_3d(axis / s, torch.tensor([math.atan2(s, c)], dtype=torch.float64))[0]
-
-
-def _align(els: torch.Tensor, tol: float) -> torch.Tensor:
-    """Conjugate an exact group by a small rotation so that its axes become simple directions.
-
-    The elements found in data are exact as a group but carry the measurement's orientation
-    error. When that orientation lies within ``tol`` of one with axes (3-D) or mirror lines (2-D)
-    along the coordinate axes or their diagonals, the whole group is turned onto it: a
-    conjugation, so it stays an exact group. A group in a generic orientation is left as it is.
-    """
-    tol = min(tol, 0.02)
-    infos = [describe_matrix(e) for e in els[1:]]
-    if els.shape[-1] == 2:
-        lines = [i["angle"] for i in infos if i["kind"] == "reflection"]
-        if not lines:
-            return els
-        psi = lines[0]
-        target = round(psi / (math.pi / 4)) * (math.pi / 4)
-        if abs(target - psi) > tol:
-            return els
-        q = rotation_2d(torch.tensor([target - psi], dtype=torch.float64), dtype=torch.float64)[0]
-        return q @ els @ q.T
-    axes = []
-    for i in infos:
-        if i["axis"] is None:
-            continue
-        ang = i["angle"] if i["kind"] != "reflection" else math.pi
-        order = round(2 * math.pi / max(min(ang, 2 * math.pi - ang), 1e-9))
-        axes.append((order, torch.tensor(i["axis"], dtype=torch.float64)))
-    if not axes:
-        return els
-    axes.sort(key=lambda t: -t[0])
-    simple = _simple_axes()
-    u = axes[0][1]
-    s = simple[int(torch.argmax(simple @ u))]
-    if float(torch.acos((s @ u).clamp(max=1.0))) > tol:
-        return els
-    q = _rotation_between(u, s)
-    for _, v in axes[1:]:  # a second axis fixes the turn about the first
-        v = q @ v
-        v_perp = v - (v @ s) * s
-        if float(v_perp.norm()) < 0.5:
-            continue
-        cand = simple[(simple @ s).abs() < 1e-9]
-        w = cand[int(torch.argmax(cand @ (v_perp / v_perp.norm())))]
-        # turn about s taking v's projection onto w
-        vp = v_perp / v_perp.norm()
-        angle = math.atan2(float(torch.linalg.cross(vp, w) @ s), float(vp @ w))
-        if abs(angle) > tol:
-            return els
-        q = rotation_3d(s, torch.tensor([angle], dtype=torch.float64))[0] @ q
-        break
-    return q @ els @ q.T
 
 
 def _coset_representative(axis: torch.Tensor, image: float, det: float) -> torch.Tensor | None:

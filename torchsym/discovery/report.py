@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import torch
 
+from .._io import atomic_write_text
 from ..groups import Group
 from .bands import circular_runs
 
@@ -141,6 +140,7 @@ class SymmetryReport:
         if not isinstance(d, dict) or d.get("format") != FORMAT:
             raise ValueError(f"not a torchsym symmetry report (expected format {FORMAT!r})")
         try:
+            _check_elements(d["elements"], d["dim"])
             return cls(
                 method=str(d["method"]),
                 dim=int(d["dim"]),
@@ -157,18 +157,7 @@ class SymmetryReport:
 
     def save(self, path) -> Path:
         """Write the report as JSON (atomically: a crash leaves no half-written file)."""
-        path = Path(path)
-        text = json.dumps(self.to_dict())
-        fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=".tmp-", suffix=".json")
-        try:
-            with os.fdopen(fd, "w") as fh:
-                fh.write(text)
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
-        return path
+        return atomic_write_text(path, json.dumps(self.to_dict()))
 
     @classmethod
     def load(cls, path) -> "SymmetryReport":
@@ -177,8 +166,9 @@ class SymmetryReport:
             data = json.loads(path.read_text())
         except FileNotFoundError:
             raise
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise ValueError(f"{path} is not a valid symmetry report (corrupt or truncated JSON: {exc})") from exc
+        except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as exc:
+            raise ValueError(f"{path} is not a valid symmetry report (corrupt or truncated JSON: "
+                             f"{type(exc).__name__})") from None
         try:
             return cls.from_dict(data)
         except ValueError as exc:
@@ -248,3 +238,33 @@ def _frame_note(frame: dict | None) -> str:
     if frame["refined"]:
         return f"; {err}, fitted (no exact frame within the error)"
     return f"; {err}, kept as found (the fitted frame failed the test)"
+
+
+def _check_elements(elements, dim) -> None:
+    """``ValueError`` unless ``elements`` is a list of element descriptions that ``__str__`` and
+    ``plot`` can read: kind, a ``dim x dim`` matrix, a numeric angle, an axis of ``dim`` numbers or
+    null, a numeric or null confidence (and stderr)."""
+    if not isinstance(elements, list):
+        raise ValueError(f"'elements' must be a list, got {type(elements).__name__}")
+    if dim not in (2, 3):
+        raise ValueError(f"'dim' must be 2 or 3, got {dim!r}")
+    for i, e in enumerate(elements):
+        if not isinstance(e, dict) or not isinstance(e.get("kind"), str):
+            raise ValueError(f"elements[{i}] must be an object with a 'kind'")
+        m = e.get("matrix")
+        if (not isinstance(m, list) or len(m) != dim
+                or any(not isinstance(row, list) or len(row) != dim or not all(_is_number(x) for x in row)
+                       for row in m)):
+            raise ValueError(f"elements[{i}]['matrix'] must be a {dim} x {dim} list of numbers")
+        if not _is_number(e.get("angle")):
+            raise ValueError(f"elements[{i}]['angle'] must be a number")
+        axis = e.get("axis")
+        if axis is not None and (not isinstance(axis, list) or not all(_is_number(x) for x in axis)):
+            raise ValueError(f"elements[{i}]['axis'] must be a list of numbers or null")
+        for key in ("confidence", "stderr"):
+            if e.get(key) is not None and not _is_number(e[key]):
+                raise ValueError(f"elements[{i}][{key!r}] must be a number or null")
+
+
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)

@@ -35,13 +35,12 @@ import functools
 import itertools
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from torchsym._io import atomic_write_text
 from torchsym.groups.naming import continuous_name, element_orders, planar_name, schoenflies_name
 from torchsym.transforms import (
     describe_matrix,
@@ -63,6 +62,10 @@ _EXACT_TOL = 1e-10  # a closure whose products match its elements this well is e
 _FORMAT = "torchsym.Group"
 _VERSION = 1
 _TYPE_ORDER = ((1, 1), (1, -1), (-1, 1), (-1, -1))
+
+
+_MAX_LOAD_ORDER = 100_000  # a loaded group file may hold at most this many elements
+_MAX_FILE_BYTES = 64 * 2**20  # ... in at most this many bytes (~ 100 000 3x3 elements as JSON)
 
 
 class ContinuousGroupError(ValueError):
@@ -314,6 +317,48 @@ def _generate(gens: torch.Tensor, dim: int, max_size: int) -> tuple[torch.Tensor
                 return torch.cat([elements, *fresh]), False
         frontier = torch.cat(fresh) if fresh else products[:0]
     return elements, True
+
+
+def _keys(mats: torch.Tensor) -> list[bytes]:
+    """Hashable keys of exact group elements: entries on a 1e-7 grid (a saved group's elements
+    are exact to rounding, far inside it)."""
+    grid = torch.round(mats * 1e7).to(torch.int64)
+    return [bytes(m.numpy().tobytes()) for m in grid.reshape(mats.shape[0], -1)]
+
+
+def _is_group(elements: torch.Tensor) -> bool:
+    """Whether the distinct ``elements`` (identity first) are closed under products, in
+    ``O(K log K)`` products instead of the ``K^2`` of a full table.
+
+    Generators are picked greedily, each an element the ones before do not reach; the set is a
+    group iff left-multiplying it by every generator stays in it (then the generated group lies
+    in the set) and the walk from the identity by the generators reaches every element (the set
+    lies in the generated group). Each generator at least doubles the reached subgroup, so there
+    are at most ``log2 K`` of them.
+    """
+    keys = _keys(elements)
+    index = {k: i for i, k in enumerate(keys)}
+    if len(index) != len(keys):
+        return False  # duplicates
+    k = elements.shape[0]
+    reached = torch.zeros(k, dtype=torch.bool)
+    reached[0] = True
+    gens: list[int] = []
+    for i in range(k):
+        if reached[i]:
+            continue
+        gens.append(i)
+        frontier = reached.nonzero().flatten()
+        while frontier.numel():  # close the reached set under the generators so far
+            prod = (elements[gens][:, None] @ elements[frontier][None]).reshape(-1, *elements.shape[1:])
+            hit = [index.get(key) for key in _keys(prod)]
+            if any(h is None for h in hit):
+                return False  # a product outside the set
+            new = torch.tensor(sorted(set(hit)), dtype=torch.long)
+            new = new[~reached[new]]
+            reached[new] = True
+            frontier = new
+    return bool(reached.all())
 
 
 def _closure_residual(elements: torch.Tensor, gens: torch.Tensor) -> float:
@@ -987,8 +1032,9 @@ class Group:
             _check_orthogonal(elements, "elements", 1e-6)
             if float((elements[0] - torch.eye(dim, dtype=_DTYPE)).abs().max()) > 1e-6:
                 raise ValueError("elements[0] must be the identity")
-            closed, complete = _generate(elements, dim, elements.shape[0])
-            if not complete or closed.shape[0] != elements.shape[0]:
+            if elements.shape[0] > _MAX_LOAD_ORDER:
+                raise ValueError(f"elements: {elements.shape[0]} matrices, more than {_MAX_LOAD_ORDER}")
+            if not _is_group(elements):
                 raise ValueError(
                     f"elements do not form a group: {elements.shape[0]} matrices, duplicates or "
                     f"products outside the set"
@@ -1004,29 +1050,19 @@ class Group:
 
     def save(self, path) -> None:
         """Write :meth:`to_dict` as JSON, atomically (temporary file + ``os.replace``)."""
-        path = Path(path)
-        text = json.dumps(self.to_dict())
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                f.write(text)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        atomic_write_text(path, json.dumps(self.to_dict()))
 
     @classmethod
     def load(cls, path) -> Group:
         """Read a group written by :meth:`save`; ``ValueError`` naming ``path`` if it is corrupt."""
         path = Path(path)
+        if path.stat().st_size > _MAX_FILE_BYTES:
+            raise ValueError(f"{path} is not a valid group file: larger than {_MAX_FILE_BYTES} bytes")
         try:
             data = json.loads(path.read_text(encoding="utf-8"))
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as exc:
             raise ValueError(
-                f"{path} is not a valid group file (corrupt or truncated JSON: {exc})"
+                f"{path} is not a valid group file (corrupt or truncated JSON: {type(exc).__name__})"
             ) from None
         try:
             return cls.from_dict(data)

@@ -59,6 +59,9 @@ _MAX_POLLS = 40
 # radians: the search's last step (a 2-D evaluation is cheap; 3-D ones cost a 3-D hull each,
 # and 2e-5 rad is a small fraction of a 4000-point box's error)
 _TOL = {2: 1e-6, 3: 2e-5}
+# a part's estimate is needed to a fraction of the parts' spread (in 3-D >= 1e-3 rad at 4000
+# points; a floor of 1e-4 rad on it errs towards a larger stated error)
+_PART_TOL = {2: 1e-6, 3: 1e-4}
 
 
 def _generators(d: int, dtype, device) -> torch.Tensor:
@@ -189,14 +192,15 @@ def _turn(omega: np.ndarray) -> np.ndarray:
     return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * (k @ k)
 
 
-def _search(hull: np.ndarray, moving: np.ndarray, basis: torch.Tensor, step: float) -> torch.Tensor:
+def _search(hull: np.ndarray, moving: np.ndarray, basis: torch.Tensor, step: float,
+            tol: float | None = None) -> torch.Tensor:
     """Pattern search for the rotation minimising :func:`_union_volume` in the span of ``basis``:
     the ``2 r`` moves of size ``step`` along the basis are tried; the best improving one is taken,
     else the step is halved, down to ``tol`` radians, in at most ``_MAX_POLLS`` rounds (a
     curved hull's shallow minimum would otherwise take hundreds of small moves). (The objective
     is piecewise smooth with a V-shaped minimum: gradients say little there.)"""
     d = hull.shape[1]
-    tol = _TOL[d]
+    tol = _TOL[d] if tol is None else tol
     b = basis.numpy()
     moves = np.concatenate([b.T, -b.T])  # (2r, a)
     rot = np.eye(d)
@@ -261,7 +265,7 @@ def fit_frame(points: torch.Tensor, elements: torch.Tensor, *, generator: torch.
             for rows in _parts(n, k, blocks, generator):
                 sub = _hull(pts.index_select(0, rows))
                 if sub is not None:
-                    est.append(basis.T @ _log(_search(sub, refined, basis, span / 16)))
+                    est.append(basis.T @ _log(_search(sub, refined, basis, span / 16, _PART_TOL[d])))
             if len(est) > 1:
                 e = torch.stack(est)
                 e = e - e.mean(dim=0)

@@ -161,3 +161,16 @@ def test_inverted_pendulum_mirror_is_exactly_x_to_minus_x(size, seed):
     report = torchsym.discover("InvertedPendulum-v5", buffer_size=size, seed=seed, progress=False)
     mirror = torch.diag(torch.tensor([-1.0, 1.0], dtype=torch.float64))
     assert report.group.order == 2 and torch.equal(report.group.elements[1], mirror)
+
+
+def test_f_quantile_matches_scipy():
+    from scipy.stats import f
+
+    from torchsym.discovery.frame import f_quantile
+
+    g = torch.Generator().manual_seed(4900)
+    for _ in range(12):
+        p = 1 - 10 ** float(torch.empty(1).uniform_(-4, -1, generator=g))
+        d1 = int(torch.randint(1, 4, (1,), generator=g))
+        d2 = int(torch.randint(3, 60, (1,), generator=g))
+        assert math.isclose(f_quantile(p, d1, d2), float(f.ppf(p, d1, d2)), rel_tol=1e-6), (p, d1, d2)

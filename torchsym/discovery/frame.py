@@ -43,12 +43,11 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 from scipy.spatial import ConvexHull, QhullError
-from scipy.stats import f as f_dist
 
 from ..groups import Group
 from ..transforms import describe_matrix, rotation_2d, rotation_3d
 
-__all__ = ["FrameFit", "fit_frame", "orient_group", "snap_frame"]
+__all__ = ["FrameFit", "f_quantile", "fit_frame", "orient_group", "snap_frame"]
 
 SNAP_LEVEL = 1e-3  # a true exact frame is refused with this probability
 # (parts, partitions): each buffer split this many times into halves and into quarters
@@ -355,6 +354,35 @@ def snap_frame(fit: FrameFit) -> tuple[torch.Tensor, float] | None:
     return _within_error(fit, q)
 
 
+def f_quantile(p: float, d1: float, d2: float) -> float:
+    """The ``p`` quantile of Fisher's F distribution with ``(d1, d2)`` degrees of freedom.
+
+    ``x = d1 F / (d1 F + d2)`` is Beta(d1/2, d2/2); its upper tail is integrated numerically
+    (Simpson, in ``u = 1 - x`` where the density is smooth for the tails asked for here) and
+    the quantile found by bisection. Written here because ``scipy.stats`` costs about 1.5 s to
+    import, more than a whole 2-D discovery.
+    """
+    a, b = d1 / 2, d2 / 2
+    log_beta = math.lgamma(a) + math.lgamma(b) - math.lgamma(a + b)
+
+    def upper(x: float) -> float:  # P(X > x)
+        u = np.linspace(0.0, 1.0 - x, 4001)
+        dens = np.exp((a - 1) * np.log1p(-np.minimum(u, 1 - 1e-300)) + (b - 1) * np.log(np.maximum(u, 1e-300))
+                      - log_beta)
+        h = (1.0 - x) / 4000
+        return float(h / 3 * (dens[0] + dens[-1] + 4 * dens[1:-1:2].sum() + 2 * dens[2:-1:2].sum()))
+
+    lo, hi = 0.0, 1.0
+    for _ in range(60):  # bisection on x in (0, 1)
+        mid = 0.5 * (lo + hi)
+        if upper(mid) > 1 - p:
+            lo = mid
+        else:
+            hi = mid
+    x = 0.5 * (lo + hi)
+    return d2 * x / (d1 * (1 - x))
+
+
 def _within_error(fit: FrameFit, q: torch.Tensor) -> tuple[torch.Tensor, float] | None:
     """``(q, distance)`` when the turn ``q`` lies inside the fit's confidence region, else ``None``."""
     delta = fit.basis.T @ _log(q)  # the identified part of the snapping turn
@@ -363,7 +391,7 @@ def _within_error(fit: FrameFit, q: torch.Tensor) -> tuple[torch.Tensor, float] 
     cov = cov + torch.eye(cov.shape[0], dtype=cov.dtype) * 1e-18
     dist = float((delta @ torch.linalg.solve(cov, delta)).clamp_min(0).sqrt())
     r = delta.numel()
-    if fit.dof == 0 or dist**2 > r * float(f_dist.ppf(1 - SNAP_LEVEL, r, r * fit.dof)):
+    if fit.dof == 0 or dist**2 > r * f_quantile(1 - SNAP_LEVEL, r, r * fit.dof):
         return None
     return q, dist
 

@@ -80,7 +80,16 @@ def _buffer_2d(ax, report) -> None:
     ax.set_aspect("equal")
     ax.set_xlim(-span, span)
     ax.set_ylim(-span, span)
-    ax.set_title(f"buffer and mirror lines: group {report.group.name}", fontsize=9)
+    ax.set_title(f"buffer and mirror lines: group {report.group.name}{_frame_caption(report)}", fontsize=9)
+
+
+def _frame_caption(report) -> str:
+    """``", frame ± 0.02 deg (snapped)"``: the fitted frame's standard error, if there is one."""
+    frame = report.params.get("frame")
+    if not frame:
+        return ""
+    how = "snapped" if frame["snapped"] else ("fitted" if frame["refined"] else "as found")
+    return f"\nframe ± {math.degrees(frame['stderr']):.2g} deg ({how})"
 
 
 def _buffer_3d(ax, report) -> None:
@@ -99,7 +108,7 @@ def _buffer_3d(ax, report) -> None:
         plane = u[..., None] * a + v[..., None] * b
         ax.plot_surface(plane[..., 0].numpy(), plane[..., 1].numpy(), plane[..., 2].numpy(), color=_GREEN,
                         alpha=0.25)
-    ax.set_title(f"buffer and mirror planes: group {report.group.name}", fontsize=9)
+    ax.set_title(f"buffer and mirror planes: group {report.group.name}{_frame_caption(report)}", fontsize=9)
 
 
 def plot_report(report, path, *, dpi: int = 110) -> Path:

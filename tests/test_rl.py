@@ -441,3 +441,25 @@ def test_equivariant_targets_follow_their_online_networks():
             want.load_state_dict(t.state_dict())
             assert torch.allclose(t(s, a), want(s, a), atol=1e-6)
             assert not t.training
+
+
+def test_train_on_the_discovered_group_caches_it_and_names_what_differs(tmp_path, monkeypatch):
+    import warnings
+
+    from torchsym.rl.discovered import compare_groups, discovered_group
+
+    monkeypatch.setenv("TORCHSYM_CACHE", str(tmp_path / "cache"))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = train("InvertedPendulum-v5", "equivariant", group="discover", steps=200, eval_every=200,
+                       eval_episodes=1, progress=False)
+    assert result.config["group"] == "D1"
+    assert not [w for w in caught if "discovered group" in str(w.message)]  # the spec's D1 exactly
+    cached = list((tmp_path / "cache").glob("discover-InvertedPendulum-v5-*.json"))
+    assert len(cached) == 1
+    group, from_cache = discovered_group("InvertedPendulum-v5", progress=False)
+    assert from_cache and group == Group.load(cached[0])
+    note = compare_groups(Group.dihedral(2), Group.from_matrices(torch.diag(torch.tensor([-1.0, 1.0]))[None]))
+    assert "D2" in note and "found but not in the spec's" in note and "rotation 180 deg" in note
+    with pytest.raises(ValueError, match="group='discover' for CartPole-v1"):
+        train("CartPole-v1", "equivariant", group="discover", steps=10, progress=False)

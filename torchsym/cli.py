@@ -179,7 +179,9 @@ def _train(args) -> int:
     out = Path(args.out) if args.out else None  # train() refuses a used folder itself
     try:
         group = None
-        if args.group is not None:
+        if args.group == "discover":
+            group = "discover"
+        elif args.group is not None:
             from . import Group
 
             if not Path(args.group).exists():
@@ -263,7 +265,8 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--steps", type=int, default=20_000, help="environment steps (default 20000)")
     t.add_argument("--seed", type=int, default=0, help="seed of the whole run (default 0)")
     t.add_argument("--group", default=None,
-                   help="a group.json (from `torchsym discover --out`); default: the env spec's group")
+                   help="a group.json (from `torchsym discover --out`), or discover: run discovery on "
+                        "the env (cached); default: the env spec's group")
     t.add_argument("--discretize", type=int, default=8,
                    help="a continuous group is replaced by this many rotations (and mirrors), "
                         "default 8 (the canonical agent keeps it continuous)")

@@ -3,17 +3,20 @@
 Once discovery knows *which* group maps the buffer into itself, only its orientation is left to
 estimate: every element of ``G = R G0 R^T`` moves with one rotation ``R`` (one angle in 2-D, an
 axis-angle vector in 3-D). The per-element density test measures orientation badly on filled
-shapes: only points near the boundary leave the buffer under a small turn. The boundary is what
-the *support function* ``h_X(u) = max_x u . x`` sees, and a sample's support never exceeds the
-shape's. So the copies ``g X`` of a buffer under its true group all lie (up to sampling) inside
-one convex hull, while under a frame turned by ``delta`` they stick out of each other's by about
-``delta`` times the shape's size. The frame minimises the mean width of the hull of the union
-of the copies, ``F(R) = mean_u max_g h_X((R g R^T)^T u)``: ``F`` has a V-shaped minimum at the
-true frame whose position a sample pins down to about the spacing of the points *along a
-face's normal* (``~ L / N`` for ``N`` uniform points; the support's kinks at the faces carry
-it), far finer than the density overlap of one element. It needs a hull that has no more
-symmetry than the group (a shape whose hull is a disc carries no orientation in its hull: the
-fit then reports a large error and is not snapped).
+shapes: only points near the boundary leave the buffer under a small turn. Orientation lives in
+the boundary, so the fit looks at the convex hull. A sample never reaches outside its shape, so
+the copies ``g X`` of a buffer under its true group all lie (up to sampling) in one hull, while
+under a frame turned by ``delta`` they stick out of each other's by about ``delta`` times the
+shape's size. The frame minimises the volume (area in 2-D) of the hull of the union of the
+copies: for a uniform density on a G-symmetric convex support that is the maximum-likelihood
+frame (the likelihood is ``vol^-N`` on any support that contains the points). The minimum is
+V-shaped: a turn makes the copies' flat faces stick out by thin wedges whose volume grows
+linearly with it, so a sample pins the frame to about the spacing of the points *along a face's
+normal* (``~ L / N`` for ``N`` uniform points), far finer than the density overlap of one
+element. (The hull's mean width, or a least-squares fit of support functions, grow only
+quadratically there and lose most of it.) A shape whose hull is rounder than its group (a
+symmetry carried by the density alone) gives the fit nothing: it then reports a large error
+and is not snapped.
 
 Standard error: the estimator is an extreme-value statistic, whose rate is not ``N^(-1/2)``
 (``N^(-1)`` on flat faces, slower on curved ones) and whose bootstrap is inconsistent. So the
@@ -29,9 +32,9 @@ are offered, and the nearest is taken when it lies inside the fit's confidence r
 ``1 - SNAP_LEVEL``, so a true exact frame is refused with probability ``SNAP_LEVEL``. The
 variance comes from a few parts, so the region is Hotelling's: ``|delta|^2 / sigma^2`` against
 ``r F(r, r nu)`` for ``r`` identified directions and ``nu`` degrees of freedom of the parts'
-spread (a Student-t interval in 2-D), not the chi-square one that a known variance would give. The density test cannot make this call: its
-resolution is its tolerance (degrees), so it could not refuse to snap a cloud turned by one
-degree.
+spread (a Student-t interval in 2-D), not the chi-square one that a known variance would
+give. The density test cannot make this call: its resolution is its tolerance (degrees), so it
+could not refuse to snap a cloud turned by one degree.
 """
 
 from __future__ import annotations
@@ -71,15 +74,6 @@ def _generators(d: int, dtype, device) -> torch.Tensor:
     for a, (i, j) in enumerate(((2, 1), (0, 2), (1, 0))):
         k[a, i, j], k[a, j, i] = 1.0, -1.0
     return k
-
-
-def _exp(omega: torch.Tensor, d: int) -> torch.Tensor:
-    if d == 2:
-        return rotation_2d(omega.reshape(1), dtype=omega.dtype, device=omega.device)[0]
-    angle = omega.norm()
-    if float(angle) < 1e-15:
-        return torch.eye(3, dtype=omega.dtype, device=omega.device)
-    return rotation_3d(omega / angle, angle.reshape(1))[0]
 
 
 def _log(r: torch.Tensor) -> torch.Tensor:

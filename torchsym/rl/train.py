@@ -164,7 +164,7 @@ def train(
     steps: int = 20_000,
     seed: int = 0,
     out: str | Path | None = None,
-    group: Group | None = None,
+    group: Group | str | None = None,
     eval_every: int = 1000,
     eval_episodes: int = 10,
     progress: bool = True,
@@ -185,7 +185,12 @@ def train(
             ``config.json``; ``None`` writes nothing.
         group: the symmetry group (default ``spec.default_group()``, for the ``canonical`` agent
             ``spec.frame_group()``); finite, except for the ``canonical`` agent, whose frame may
-            be one of SO(2) or O(2) (see :data:`CONTINUOUS_CHECK`).
+            be one of SO(2) or O(2) (see :data:`CONTINUOUS_CHECK`). ``"discover"``: the group
+            :func:`torchsym.discover` finds for the env (cached on disk, see
+            :mod:`torchsym.rl.discovered`), a continuous one discretised with
+            :data:`CONTINUOUS_CHECK` rotations for the weight-sharing agents; a ``UserWarning``
+            names the elements where it differs from the spec's group, and the discovered one
+            is used.
         eval_every: steps between evaluations (also one at step 0 and one at the end).
         eval_episodes: episodes per evaluation (deterministic policy, separate environment).
         progress: show a tqdm progress bar.
@@ -209,12 +214,15 @@ def train(
     eval_episodes = _int(eval_episodes, "eval_episodes", 1)
     if not isinstance(progress, bool):
         raise ValueError(f"progress must be a bool, got {progress!r}")
-    if group is not None and not isinstance(group, Group):
-        raise ValueError(f"group must be a torchsym Group or None, got {type(group).__name__}")
+    if group is not None and group != "discover" and not isinstance(group, Group):
+        raise ValueError(f"group must be a torchsym Group, 'discover' or None, got {group!r}")
     spec = _get_spec(env_id)
     cfg = _config(bool(spec.discrete), env_id, hparams)
+    spec_group = spec.frame_group() if agent == "canonical" else spec.default_group()
+    if isinstance(group, str):
+        group = _discovered(env_id, agent, spec_group, progress)
     if group is None:  # a frame can use a continuous group (Reacher: O(2) rather than D8)
-        group = spec.frame_group() if agent == "canonical" else spec.default_group()
+        group = spec_group
     # a continuous group (the canonical variant's frame can use one) is represented, and checked
     # against the dynamics, through its discretisation
     finite = group if group.is_finite or agent != "canonical" else group.discretize(CONTINUOUS_CHECK)
@@ -256,6 +264,24 @@ def train(
         torch.set_num_threads(threads)
         env.close()
         eval_env.close()
+
+
+def _discovered(env_id: str, agent: str, spec_group: Group, progress: bool) -> Group:
+    """The discovered group as the agent uses it, with a warning where it differs from the spec's."""
+    import warnings
+
+    from torchsym.rl.discovered import compare_groups, discovered_group
+
+    try:
+        group, _ = discovered_group(env_id, progress=progress)
+    except ValueError as exc:
+        raise ValueError(f"group='discover' for {env_id}: {exc}") from None
+    if not group.is_finite and agent != "canonical":
+        group = group.discretize(CONTINUOUS_CHECK)
+    differs = compare_groups(group, spec_group)
+    if differs:
+        warnings.warn(f"{env_id}: {differs}; training on the discovered group", stacklevel=3)
+    return group
 
 
 _CHECKED: dict[tuple, list[str]] = {}

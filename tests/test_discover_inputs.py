@@ -67,3 +67,10 @@ def test_bad_arguments_are_refused_before_any_work(kwargs, error, match):
 def test_cuda_on_a_machine_without_it_is_a_clear_error():
     with pytest.raises(ValueError, match="no CUDA device"):
         torchsym.discover(demo_points("square", 200, seed=909), device="cuda")
+
+
+def test_paper_mode_refuses_an_epsilon_its_grid_cannot_index():
+    x = demo_points("square", 300, seed=910)
+    assert torchsym.discover(x * 1e12, method="paper").group.name == "C1"  # the rule, faithfully
+    with pytest.raises(ValueError, match="epsilon=0.1 is too small"):
+        torchsym.discover(x * 1e22, method="paper")

@@ -25,6 +25,7 @@ from .scoring import (
 __all__ = ["PAPER_DEFAULTS", "paper_discover"]
 
 PAPER_DEFAULTS = {"epsilon": 0.1, "threshold": 0.5, "num_tests": 100}
+_MAX_CELLS = 2.0**52  # grid cells along the buffer's extent: exact as floats, far from int64's limit
 
 
 @functools.lru_cache(maxsize=2)
@@ -55,6 +56,11 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
     thr = PAPER_DEFAULTS["threshold"] if threshold is None else threshold
     t = PAPER_DEFAULTS["num_tests"] if num_tests is None else num_tests
     n, d = pts.shape
+    extent = float((pts.amax(dim=0) - pts.amin(dim=0)).max())
+    if extent / eps > _MAX_CELLS:
+        # the grid's integer cell indices would overflow and every query would "hit"
+        raise ValueError(f"epsilon={eps:g} is too small for a buffer {extent:.3g} across: the paper's test "
+                         f"needs extent / epsilon below {_MAX_CELLS:.1e}; pass a larger epsilon")
     dtype = torch.float64 if pts.dtype == torch.float64 else torch.float32
     count = grid_count(inc)
     timings = {}

@@ -340,3 +340,16 @@ def test_kron_expansion_gives_the_dense_weight_and_gradients(monkeypatch):
     assert lin.EquivariantLinear(g, (reps.regular(g), 8), (reps.regular(g), 8))._plan[0][0][1] == "dense"
     assert check_equivariance(small, g, reps.direct_sum(*[r for r, m in ins for _ in range(m)]),
                               reps.direct_sum(*[r for r, m in outs for _ in range(m)])) <= 1e-5
+
+
+def test_a_numpy_input_is_a_type_error_naming_the_fix():
+    import numpy as np
+
+    g = Group.dihedral(3)
+    layer = EquivariantLinear(g, reps.standard(g), reps.regular(g))
+    mlp = EquivariantMLP(g, hidden=(16,)).eval()
+    x = np.zeros((4, 2), dtype=np.float32)
+    for net in (layer, mlp):
+        for grad in (True, False):
+            with torch.set_grad_enabled(grad), pytest.raises(TypeError, match="torch.as_tensor"):
+                net(x)

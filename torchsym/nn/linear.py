@@ -498,6 +498,8 @@ class EquivariantLinear(nn.Module):
     # --------------------------------------------------------------- forward, export
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if not isinstance(x, torch.Tensor):
+            raise TypeError(f"x must be a torch.Tensor, got {type(x).__name__} (torch.as_tensor converts an array)")
         if x.dim() == 0 or x.shape[-1] != self.in_features:
             raise ValueError(
                 f"x must have last dimension in_rep.size={self.in_features}, "

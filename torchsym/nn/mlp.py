@@ -98,6 +98,8 @@ class EquivariantMLP(nn.Module):
         self._eval_plan: tuple | None = None  # (parameter versions, per-module (w, b) or None)
 
     def forward(self, x):
+        if not isinstance(x, torch.Tensor):
+            raise TypeError(f"x must be a torch.Tensor, got {type(x).__name__} (torch.as_tensor converts an array)")
         if self.training or torch.is_grad_enabled() or self._hooked():
             return self.net(x)
         return self._forward_cached(x)

@@ -186,3 +186,11 @@ def test_an_out_folder_that_cannot_be_written_fails_before_the_work(tmp_path, ca
     finally:
         locked.chmod(0o700)
     assert code == 2 and "not writable" in err
+
+
+def test_a_scratch_folder_left_by_a_killed_run_does_not_block_the_next(tmp_path):
+    out = tmp_path / "run"
+    (out / ".tmp-torchsym-abc123").mkdir(parents=True)
+    (out / ".tmp-torchsym-abc123" / "report.json").write_text("{half")
+    assert main(["discover", "--demo", "square", "--buffer-size", "300", "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["group.json", "report.json", "report.png"]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
 from pathlib import Path
 
@@ -85,15 +86,17 @@ def _discover(args) -> int:
     return 0
 
 
+_SCRATCH = ".tmp-torchsym-"  # the scratch folder's prefix inside --out
+
+
 def _write_together(out: Path, writers: dict) -> None:
     """Call ``writers[name](path)`` for each file inside a scratch folder, then move them all into
     ``out``, so an interruption leaves either every file or none."""
     import os
-    import shutil
     import tempfile
 
     out.mkdir(parents=True, exist_ok=True)
-    scratch = Path(tempfile.mkdtemp(dir=out, prefix=".tmp-"))
+    scratch = Path(tempfile.mkdtemp(dir=out, prefix=_SCRATCH))
     try:
         for name, write in writers.items():
             write(scratch / name)
@@ -121,6 +124,10 @@ def _check_out(args) -> Path | None:
         return None
     if out.exists() and not out.is_dir():
         raise CLIError(f"--out {out} is a file, not a folder")
+    if out.exists():
+        for stale in out.glob(f"{_SCRATCH}*"):  # a run killed while writing left its scratch folder
+            if stale.is_dir():
+                shutil.rmtree(stale, ignore_errors=True)
     if out.exists() and any(out.iterdir()) and not args.force:
         raise CLIError(f"--out {out} exists and is not empty (use --force to overwrite)")
     existing = out if out.exists() else next((p for p in out.parents if p.exists()), Path("."))

@@ -194,3 +194,30 @@ def test_a_scratch_folder_left_by_a_killed_run_does_not_block_the_next(tmp_path)
     (out / ".tmp-torchsym-abc123" / "report.json").write_text("{half")
     assert main(["discover", "--demo", "square", "--buffer-size", "300", "--out", str(out)]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["group.json", "report.json", "report.png"]
+
+
+def test_an_interrupted_train_says_so_in_one_line_marks_the_run_and_reruns_in_place(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "torchsym", "train", "InvertedPendulum-v5", "--agent", "plain",
+           "--steps", "200000", "--eval-every", "200", "--eval-episodes", "1", "--quiet", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not ((out / "log.csv").exists() and
+                                          len((out / "log.csv").read_text().splitlines()) >= 3):
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert err.strip().splitlines()[-1] == "torchsym: interrupted" and "Traceback" not in err
+    assert json.loads((out / "config.json").read_text())["status"] == "interrupted"
+    rows = (out / "log.csv").read_text().splitlines()
+    assert rows[0].startswith("step") and len(rows) >= 3
+    # the incomplete run's folder is taken again without --force, and ends complete
+    assert main(["train", "InvertedPendulum-v5", "--agent", "plain", "--steps", "200", "--eval-every", "200",
+                 "--eval-episodes", "1", "--quiet", "--out", str(out)]) == 0
+    assert json.loads((out / "config.json").read_text())["status"] == "complete"
+    with pytest.raises(SystemExit, match="already exists"):  # a finished run is never overwritten
+        main(["train", "InvertedPendulum-v5", "--agent", "plain", "--steps", "200", "--quiet", "--out", str(out)])

@@ -145,14 +145,42 @@ def _config(discrete: bool, env_id: str, hparams: Mapping):
 
 
 def _prepare_out(out) -> Path | None:
+    """A new or empty folder, or the folder of an incomplete run (``config.json`` with a status
+    other than ``"complete"``), whose files are then replaced: an interrupted run is rerun in
+    place; a finished one is never overwritten."""
     if out is None:
         return None
     out = Path(out)
+    if out.exists() and out.is_dir() and _incomplete(out):
+        for name in RUN_FILES:
+            (out / name).unlink(missing_ok=True)
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise ValueError(f"out {str(out)!r} already exists and is not an empty folder; "
-                         f"choose a new folder or delete it")
+        raise ValueError(f"out {str(out)!r} already exists and is not an empty folder (nor an incomplete "
+                         f"run's); choose a new folder or delete it")
     out.mkdir(parents=True, exist_ok=True)
     return out
+
+
+RUN_FILES = ("log.csv", "config.json")
+
+
+def _incomplete(out: Path) -> bool:
+    """Whether ``out`` holds only a run's files and its ``config.json`` says it did not finish."""
+    names = {p.name for p in out.iterdir()}
+    if "config.json" not in names or not names <= set(RUN_FILES):
+        return False
+    try:
+        status = json.loads((out / "config.json").read_text()).get("status")
+    except (OSError, ValueError, AttributeError):
+        return False
+    return status in ("running", "interrupted", "failed")
+
+
+def _write_config(out: Path | None, config: dict, status: str) -> None:
+    if out is not None:
+        from torchsym._io import atomic_write_text
+
+        atomic_write_text(out / "config.json", json.dumps({**config, "status": status}, indent=2) + "\n")
 
 
 # ----------------------------------------------------------------------------- train
@@ -182,7 +210,9 @@ def train(
         steps: environment steps.
         seed: seed of everything in the run (see the module docstring).
         out: a new (or empty) folder for ``log.csv`` (one row per evaluation, flushed) and
-            ``config.json``; ``None`` writes nothing.
+            ``config.json`` (its ``status``: ``"running"``, then ``"complete"``, or
+            ``"interrupted"`` / ``"failed"``); the folder of an incomplete run is reused (rerun
+            in place); ``None`` writes nothing.
         group: the symmetry group (default ``spec.default_group()``, for the ``canonical`` agent
             ``spec.frame_group()``); finite, except for the ``canonical`` agent, whose frame may
             be one of SO(2) or O(2) (see :data:`CONTINUOUS_CHECK`). ``"discover"``: the group
@@ -257,9 +287,17 @@ def train(
                            for k, m in learner.networks().items()},
             "torch": torch.__version__,
         }
-        if out is not None:
-            (out / "config.json").write_text(json.dumps(config, indent=2) + "\n")
-        return _loop(env, eval_env, learner, config, cfg, out, progress)
+        _write_config(out, config, "running")
+        try:
+            result = _loop(env, eval_env, learner, config, cfg, out, progress)
+        except KeyboardInterrupt:
+            _write_config(out, config, "interrupted")  # log.csv holds every evaluation so far
+            raise
+        except Exception:
+            _write_config(out, config, "failed")
+            raise
+        _write_config(out, config, "complete")
+        return result
     finally:
         torch.set_num_threads(threads)
         env.close()

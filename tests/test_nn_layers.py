@@ -353,3 +353,13 @@ def test_a_numpy_input_is_a_type_error_naming_the_fix():
         for grad in (True, False):
             with torch.set_grad_enabled(grad), pytest.raises(TypeError, match="torch.as_tensor"):
                 net(x)
+
+
+def test_a_layer_with_no_equivariant_map_says_why():
+    g = Group.dihedral(3)
+    gen = torch.Generator().manual_seed(5)
+    bad = reps.Representation(g, torch.randn(g.order, 2, 2, generator=gen), check=False)
+    with pytest.raises(ValueError, match="is not a representation of the group"):
+        EquivariantLinear(g, bad, reps.standard(g))
+    with pytest.warns(UserWarning, match="no parameters and outputs zeros"):
+        EquivariantLinear(g, reps.trivial(g), reps.det(g), bias=False)

@@ -159,6 +159,22 @@ def describe_fields(fields: list[Field]) -> str:
     return " + ".join(f"{f.rep.name}" + (f"x{f.mult}" if f.mult > 1 else "") for f in fields)
 
 
+def _explain_empty(in_fields, out_fields) -> None:
+    """A layer with no equivariant map at all: ``ValueError`` when a representation is not a
+    homomorphism (one built with ``check=False`` that should not have been: its "equivariant"
+    maps are those of no group action), else a warning, since the layer can only output zeros."""
+    import warnings
+
+    for f in [*in_fields, *out_fields]:
+        try:
+            f.rep.check_homomorphism()
+        except ValueError as exc:
+            raise ValueError(f"no equivariant linear map exists because {f.rep.name!r} is not a "
+                             f"representation of the group: {exc}") from None
+    warnings.warn("no equivariant linear map between these representations: the layer has no "
+                  "parameters and outputs zeros", stacklevel=3)
+
+
 def _unit_entries(basis: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """``(basis / rms, rms)``: each ``(b_o, b_i)`` element scaled so that its nonzero entries
     have root-mean-square 1.
@@ -303,6 +319,8 @@ class EquivariantLinear(nn.Module):
                 self._bias_plan.append((len(self.bias_coeffs) - 1, f"bias_basis{j}"))
             else:
                 self._bias_plan.append(None)
+        if not self.coeffs and not self.bias_coeffs:
+            _explain_empty(self.in_fields, self.out_fields)
         self.register_buffer("_anchor", torch.zeros(()), persistent=False)
         self.register_buffer("_weight_cache", None, persistent=False)
         self.register_buffer("_bias_cache", None, persistent=False)

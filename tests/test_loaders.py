@@ -64,3 +64,15 @@ def test_written_files_follow_the_umask(tmp_path, mask):
         os.umask(old)
     for name in ("g.json", "r.json"):
         assert (tmp_path / name).stat().st_mode & 0o777 == 0o666 & ~mask
+
+
+def test_elements_exact_only_to_1e_9_still_load(tmp_path):
+    g = torch.Generator().manual_seed(40)
+    group = Group.dihedral(60)
+    data = group.to_dict()
+    noisy = torch.tensor(data["elements"], dtype=torch.float64)
+    noisy = noisy + 1e-9 * torch.randn(noisy.shape, generator=g, dtype=torch.float64)
+    noisy[0] = torch.eye(2, dtype=torch.float64)
+    data["elements"] = noisy.tolist()
+    (tmp_path / "n.json").write_text(json.dumps(data))
+    assert Group.load(tmp_path / "n.json") == group

@@ -320,8 +320,8 @@ def _generate(gens: torch.Tensor, dim: int, max_size: int) -> tuple[torch.Tensor
 
 
 def _keys(mats: torch.Tensor) -> list[bytes]:
-    """Hashable keys of exact group elements: entries on a 1e-7 grid (a saved group's elements
-    are exact to rounding, far inside it)."""
+    """Hashable keys of group elements: entries on a 1e-7 grid. A product whose entry lies at a
+    cell's edge can miss its element's key; :func:`_is_group` then matches it by distance."""
     grid = torch.round(mats * 1e7).to(torch.int64)
     return [bytes(m.numpy().tobytes()) for m in grid.reshape(mats.shape[0], -1)]
 
@@ -352,8 +352,13 @@ def _is_group(elements: torch.Tensor) -> bool:
         while frontier.numel():  # close the reached set under the generators so far
             prod = (elements[gens][:, None] @ elements[frontier][None]).reshape(-1, *elements.shape[1:])
             hit = [index.get(key) for key in _keys(prod)]
-            if any(h is None for h in hit):
-                return False  # a product outside the set
+            miss = [i for i, h in enumerate(hit) if h is None]
+            if miss:  # off the grid by rounding (an entry at a cell's edge), or outside the set
+                idx, dist = _match(prod[miss], elements)
+                if float(dist.max()) > 1e-6:
+                    return False  # a product outside the set
+                for i, j in zip(miss, idx.tolist()):
+                    hit[i] = j
             new = torch.tensor(sorted(set(hit)), dtype=torch.long)
             new = new[~reached[new]]
             reached[new] = True

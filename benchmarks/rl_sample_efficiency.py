@@ -148,8 +148,11 @@ def benchmark_group(out: Path, env_id: str):
 
     Reacher: discovery on a kinematic fingertip buffer (O(2)), discretised to D8; the pendulum:
     discovery on an exploration buffer (the mirror x -> -x). CartPole has no Box action space for
-    the exploration actor, so its group is its spec's (push left <-> right). Each is then checked
-    against the simulator by ``torchsym.verify`` and only its confirmed subgroup is used.
+    the exploration actor, so its group is its spec's (push left <-> right), the one group here
+    that is not discovered. Each is then checked against the simulator by ``torchsym.verify``
+    and only its confirmed subgroup is used; a discovered group the spec cannot represent, or
+    of which the dynamics confirm nothing, stops the benchmark (there is no hand-written
+    fallback).
     """
     import torchsym
     from torchsym.envs.specs import get_spec
@@ -165,18 +168,13 @@ def benchmark_group(out: Path, env_id: str):
         group = found.discretize(8) if not found.is_finite else found
         how = f"discovered ({source} buffer): {found.name}" + (
             f", discretised to {group.name}" if not found.is_finite else "")
-    spec = get_spec(env_id)
     try:
         report = torchsym.verify(env_id, group, progress=False)
-        confirmed = report.confirmed_group()
     except ValueError as exc:  # the spec cannot lift it (e.g. a mirror off the cart's axis)
-        report = None
-        how += f"; REJECTED ({exc})"
-    if report is None or confirmed.order == 1:
-        group = spec.default_group()
-        how += f"; falling back to the spec's group {group.name}"
-        report = torchsym.verify(env_id, group, progress=False)
-        confirmed = report.confirmed_group()
+        raise SystemExit(f"{env_id}: {how}, which the spec cannot represent: {exc}") from None
+    confirmed = report.confirmed_group()
+    if confirmed.order == 1:
+        raise SystemExit(f"{env_id}: {how}; the dynamics check confirms no element of it")
     path.parent.mkdir(parents=True, exist_ok=True)
     (path.parent / f"{env_id}.verify.txt").write_text(f"group: {how}\n{report}\n")
     confirmed.save(path)

@@ -89,6 +89,8 @@ def _frame_caption(report) -> str:
     if not frame:
         return ""
     how = "snapped" if frame["snapped"] else ("fitted" if frame["refined"] else "as found")
+    if frame["stderr"] is None:
+        return f"\nframe error unknown ({how})"
     return f"\nframe ± {math.degrees(frame['stderr']):.2g} deg ({how})"
 
 

@@ -138,7 +138,8 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, spli
     elements = describe_elements(group, test)
     if frame is not None:
         for e in elements:
-            e["stderr"] = frame["fit"].element_stderr(torch.tensor(e["matrix"], dtype=torch.float64))
+            err = frame["fit"].element_stderr(torch.tensor(e["matrix"], dtype=torch.float64))
+            e["stderr"] = err if math.isfinite(err) else None  # JSON has no infinity
     return SymmetryReport("calibrated", d, given.shape[0], params, [r for _, r in results],
                           elements, group, timings, point_sample(given, gen))
 
@@ -147,7 +148,11 @@ def _frame_params(frame: dict | None) -> dict | None:
     """The JSON-friendly part of :func:`orient_group`'s summary (angles in radians)."""
     if frame is None:
         return None
-    return {k: v for k, v in frame.items() if k != "fit"}
+    out = {k: v for k, v in frame.items() if k != "fit"}
+    for k in ("stderr", "rate"):  # JSON has no infinity or NaN: an error too small a buffer cannot give
+        if out[k] is not None and not math.isfinite(out[k]):
+            out[k] = None
+    return out
 
 
 def _rotation_score(axis: torch.Tensor, sub, step: float, count: int) -> float:

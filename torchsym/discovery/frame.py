@@ -141,11 +141,16 @@ class FrameFit:
 
     @property
     def stderr(self) -> float:
-        """The frame's standard error in radians, per identified direction."""
+        """The frame's standard error in radians, per identified direction (``inf`` when the
+        buffer was too small to cut into parts)."""
+        if not bool(torch.isfinite(self.covariance).all()):
+            return float("inf")
         return float(torch.linalg.eigvalsh(self.covariance).max().clamp_min(0).sqrt())
 
     def element_stderr(self, element: torch.Tensor) -> float:
         """Standard error (radians) of an element's axis or mirror normal (2-D: mirror line)."""
+        if not math.isfinite(self.stderr):
+            return float("inf")
         info = describe_matrix(element)
         d = element.shape[-1]
         if d == 2 or info["axis"] is None:

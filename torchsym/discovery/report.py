@@ -141,7 +141,7 @@ class SymmetryReport:
             raise ValueError(f"not a torchsym symmetry report (expected format {FORMAT!r})")
         try:
             _check_elements(d["elements"], d["dim"])
-            return cls(
+            report = cls(
                 method=str(d["method"]),
                 dim=int(d["dim"]),
                 num_points=int(d["num_points"]),
@@ -152,8 +152,10 @@ class SymmetryReport:
                 timings=dict(d["timings"]),
                 points=None if d.get("points") is None else torch.tensor(d["points"], dtype=torch.float32),
             )
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ValueError(f"corrupt symmetry report: {exc!r}") from exc
+            str(report)  # a report that loads can be printed: its params and families hold what that reads
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
+            raise ValueError(f"corrupt symmetry report: {type(exc).__name__}: {exc}") from None
+        return report
 
     def save(self, path) -> Path:
         """Write the report as JSON (atomically: a crash leaves no half-written file)."""
@@ -232,7 +234,7 @@ def _frame_note(frame: dict | None) -> str:
     """How the group's orientation was settled (calibrated mode's frame fit)."""
     if not frame:
         return ""
-    err = f"frame ± {math.degrees(frame['stderr']):.2g} deg"
+    err = "frame error unknown" if frame["stderr"] is None else f"frame ± {math.degrees(frame['stderr']):.2g} deg"
     if frame["snapped"]:
         return f"; {err}, snapped onto exact axes ({frame['snap_distance']:.2g} standard errors away)"
     if frame["refined"]:

@@ -206,7 +206,7 @@ def _planar(group, eg, maximum_frequency: int):
 
 _SUPPORTED = (
     "2-D Cn, Dn, SO(2), O(2); 3-D C1, Ci, Cs, Cn, Cnv, Cnh (n even), S2n (n odd), Dn, "
-    "Dnh (n even), Dnd (n odd), O, Oh, I, Ih, Cinf, Cinfv, Cinfh, Dinf, Dinfh"
+    "Dnh (n even), Dnd (n odd), O, Oh, I, Ih, Cinf, Cinfv, Cinfh, Dinf, Dinfh, SO(3), O(3)"
 )
 _NAMED_IDS = {
     "C1": (False, False, 1),
@@ -221,6 +221,8 @@ _NAMED_IDS = {
     "Cinfh": (True, False, -1),
     "Dinf": (False, True, -1),
     "Dinfh": (True, True, -1),
+    "SO(3)": (False, "so3"),
+    "O(3)": (True, "so3"),  # O(3) itself
 }
 _AXIAL = re.compile(r"([CDS])(\d+)([vhd]?)")
 _NO_TETRA = "escnn 1.0.11 does not implement the tetrahedral subgroups of O(3)"
@@ -413,10 +415,41 @@ def _axial_o3_element(o3, m: np.ndarray):
     return o3.element((int(det < 0), q), "Q")
 
 
+def _rotation_quaternion(r: np.ndarray) -> np.ndarray:
+    """escnn's unit quaternion ``[x, y, z, w]`` of the rotation matrix ``r`` (the inverse of
+    :func:`_quat_matrix`; from the largest diagonal combination, stable for every angle)."""
+    t = np.trace(r)
+    cands = [t, r[0, 0], r[1, 1], r[2, 2]]
+    k = int(np.argmax(cands))
+    if k == 0:
+        w = 0.5 * math.sqrt(max(1 + t, 0.0))
+        q = np.array([(r[2, 1] - r[1, 2]) / (4 * w), (r[0, 2] - r[2, 0]) / (4 * w), (r[1, 0] - r[0, 1]) / (4 * w), w])
+    else:
+        i = k - 1
+        j, m = (i + 1) % 3, (i + 2) % 3
+        v = np.zeros(3)
+        v[i] = 0.5 * math.sqrt(max(1 + r[i, i] - r[j, j] - r[m, m], 0.0))
+        v[j] = (r[j, i] + r[i, j]) / (4 * v[i])
+        v[m] = (r[m, i] + r[i, m]) / (4 * v[i])
+        w = (r[m, j] - r[j, m]) / (4 * v[i])
+        q = np.array([v[0], v[1], v[2], w])
+    return q / np.linalg.norm(q)
+
+
 def _spatial(group, eg, maximum_frequency: int):
     sg_id = _subgroup_id(group.name)
     o3 = eg.o3_group(maximum_frequency)
     G, inclusion, restriction = o3.subgroup(sg_id)
+    if group.name in ("SO(3)", "O(3)"):  # no axis: escnn's frame is ours
+
+        def convert_spherical(m):
+            det = 1.0 if np.linalg.det(m) > 0 else -1.0
+            e = restriction(o3.element((int(det < 0), _rotation_quaternion(det * m)), "Q"))
+            if e is None:  # pragma: no cover - __call__ checks membership first
+                raise ValueError(f"matrix is not an element of {group.name}")
+            return e
+
+        return G, np.eye(3), convert_spherical, sg_id, inclusion
     if not group.is_finite:
         frame = _axis_frame(group)
 

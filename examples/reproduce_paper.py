@@ -7,7 +7,8 @@ run torchsym's paper mode with the paper's parameters, and the calibrated mode (
 on the same buffer, for ``--seeds`` seeds; ``split="blocks"``, as ``discover(env_id)`` does, since
 the buffers keep the exploration's stream order). The table replaces the block between the markers
 ``<!-- reproduction:start -->`` and ``<!-- reproduction:end -->`` of the README. Every number in
-it is computed here; ``--quick`` shrinks the buffers tenfold (a smoke test, not the table).
+it is computed here; ``--quick`` caps the buffers at 1000 points (a smoke test, not the table). A calibrated answer marked ``?``
+left candidates undecided: the group shown may be a subgroup of the symmetry.
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ def run(quick: bool, seeds: int, envs: set[str] | None = None) -> list[str]:
     for env, size, tests, eps, claim in SETTINGS:
         if envs is not None and env not in envs:
             continue
-        n = max(100, size // 10) if quick else size
+        n = min(size, 1000) if quick else size
         t0 = time.perf_counter()
         for seed in range(seeds):  # rows of one env and size share their buffers (and the calibrated column)
             if (env, n, seed) not in buffers:
@@ -65,12 +66,17 @@ def run(quick: bool, seeds: int, envs: set[str] | None = None) -> list[str]:
         pts = buffers[env, n, 0]
         paper = torchsym.discover(pts, method="paper", epsilon=eps, num_tests=tests)
         if (env, n) not in calibrated_groups:
-            calibrated_groups[env, n] = [torchsym.discover(buffers[env, n, seed], seed=seed, split="blocks").group.name
+            calibrated_groups[env, n] = [_named(torchsym.discover(buffers[env, n, seed], seed=seed, split="blocks"))
                                          for seed in range(seeds)]
         calibrated = ", ".join(calibrated_groups[env, n])
         rows.append(f"| {env} | {n} / {tests} / {eps:g} | {claim} | {summarise_paper(paper)} | {calibrated} |")
         print(rows[-1], f"({time.perf_counter() - t0:.1f} s)", flush=True)
     return rows
+
+
+def _named(report) -> str:
+    """The group's name, with ``?`` when the decision was not conclusive (a subgroup may be shown)."""
+    return report.group.name + ("" if report.conclusive else "?")
 
 
 def write_table(readme: Path, rows: list[str]) -> None:
@@ -88,7 +94,7 @@ def write_table(readme: Path, rows: list[str]) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="tenfold smaller buffers (a smoke test)")
+    ap.add_argument("--quick", action="store_true", help="buffers capped at 1000 points (a smoke test)")
     ap.add_argument("--seeds", type=int, default=3, help="seeds for the calibrated column (default 3)")
     ap.add_argument("--envs", default=None, help="comma-separated env ids to keep (default: all)")
     ap.add_argument("--readme", default=None,

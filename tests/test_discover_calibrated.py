@@ -176,24 +176,31 @@ def test_design_effect_measures_misses_that_come_in_blocks():
     assert _design_effect(clumped, unblocked) == 1.0  # a random split: binomial
 
 
-def test_trajectory_buffers_widen_the_decision_margin_by_their_design_effect():
-    from torchsym.discovery.calibration import decision_threshold
+def test_trajectory_buffers_widen_the_interval_by_their_clustering():
+    from torchsym.discovery.calibration import calibrate
+    from torchsym.transforms import rotation_2d
 
     pts = _walks(200, 10, 0.01, seed=0)
     rand = torchsym.discover(pts, seed=0, split="random").params
-    blocks = torchsym.discover(pts, seed=0, split="blocks").params
-    assert rand["design_effect"] == 1.0 and blocks["design_effect"] > 1.5
-    # the threshold is the binomial one with the variance scaled by the design effect
-    plain = decision_threshold(blocks["baseline"], blocks["num_tests"])
-    assert blocks["threshold"] == pytest.approx(
-        decision_threshold(blocks["baseline"], blocks["num_tests"], deff=blocks["design_effect"]))
-    assert blocks["threshold"] < plain
+    assert rand["design_effect"] == 1.0
+    turn = rotation_2d([math.pi / 2], dtype=torch.float64)
+    unit = pts.double() / pts.double().norm(dim=1).pow(2).mean().sqrt()
+    widths = {}
+    for split in ("random", "blocks"):
+        cal = calibrate(unit, num_tests=None, generator=torch.Generator().manual_seed(0), split=split)
+        j = cal.judge(turn)
+        widths[split] = float(j.upper - j.lower)
+    # the tests of a block miss together: the cluster-robust interval is wider than the binomial one
+    assert widths["blocks"] > 1.1 * widths["random"]
     report = torchsym.discover(pts, seed=0, split="blocks")
-    assert report.group.name == "O(2)"  # the disc, still
+    assert report.params["design_effect"] > 1.5
+    # 2000 rows worth a few hundred independent points: what the buffer shows, with the warning
+    assert report.group.is_subgroup_of(torchsym.Group.o2()) and not report.conclusive
+    more = torchsym.discover(_walks(400, 10, 0.01, seed=0), seed=0, split="blocks")
+    assert more.group.name == "O(2)" and more.conclusive  # the disc, with enough walks
     fixed = torchsym.discover(pts, seed=0, split="blocks", epsilon=0.05).params  # a fixed radius too
-    assert fixed["design_effect"] > 1.5 and fixed["threshold"] == pytest.approx(
-        decision_threshold(fixed["baseline"], fixed["num_tests"], deff=fixed["design_effect"]))
-    assert f"in blocks (design effect {blocks['design_effect']:.2g})" in str(report)
+    assert fixed["design_effect"] > 1.5
+    assert f"in blocks (design effect {report.params['design_effect']:.2g})" in str(report)
 
 
 def test_block_split_changes_nothing_on_independent_points():

@@ -5,7 +5,7 @@ buffer of end-effector positions into itself; ``report.group`` is the exact matr
 generate, with the representations that equivariant layers are built from.
 """
 
-from .discovery import Candidate, SymmetryReport, discover, soft_confidence
+from .discovery import Candidate, InconclusiveWarning, SymmetryReport, discover, soft_confidence
 from .envs.verify import DynamicsReport, verify
 from .groups import Group
 from .nn import EquivariantLinear, EquivariantMLP, check_equivariance
@@ -20,6 +20,7 @@ __all__ = [
     "verify",
     "DynamicsReport",
     "SymmetryReport",
+    "InconclusiveWarning",
     "Candidate",
     "Group",
     "EquivariantLinear",

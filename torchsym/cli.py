@@ -81,6 +81,8 @@ def _discover(args) -> int:
         raise CLIError(f"{exc}")
     print(f"source: {source}")
     print(report)
+    if report.warning:
+        print(f"torchsym: warning: {report.warning}", file=sys.stderr)
     if out is not None:
         _write_outputs(report, out)
     return 0

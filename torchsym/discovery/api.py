@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 
 import torch
 
@@ -10,7 +11,7 @@ from .._checks import as_points, check_int, check_positive, check_unit_interval,
 from .calibrated import calibrated_discover
 from .calibration import SPLITS
 from .paper import paper_discover
-from .report import SymmetryReport
+from .report import InconclusiveWarning, SymmetryReport
 
 __all__ = ["discover"]
 
@@ -76,6 +77,16 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
 
     Returns:
         A :class:`SymmetryReport`; ``report.group`` is the exact group found.
+
+    The calibrated decision is three-way (:mod:`torchsym.discovery.calibration`): a candidate is
+    accepted only when the buffer shows it is as good as the identity within a margin, rejected
+    when it shows it is worse, undecided otherwise; the group is built from accepted candidates
+    only. A candidate that is not a symmetry (its image misses the buffer more than the margin
+    more often than fresh points do) is accepted with probability at most 0.001 over all the
+    candidates of a call. When something is left undecided, ``report.conclusive`` is ``False``,
+    ``report.undecided`` lists it with the points that would decide it, and an
+    :class:`InconclusiveWarning` is issued: the group is then what the buffer shows, possibly a
+    subgroup of the symmetry.
     """
     epsilon, threshold, num_tests, inc, seed = _validate(method, epsilon, threshold, num_tests, angle_increment, seed)
     if source not in SOURCES:
@@ -99,7 +110,10 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
     gen = torch.Generator().manual_seed(seed)  # every random draw goes through it
     if method == "paper":
         return paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed)
-    return calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, split)
+    report = calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, split)
+    if not report.conclusive:
+        warnings.warn(report.warning, InconclusiveWarning, stacklevel=2)
+    return report
 
 
 def _collect(env_id: str, buffer_size, source: str, seed: int, progress: bool):

@@ -12,6 +12,10 @@ from ..transforms import vec_perpendicular
 __all__ = ["assemble_group", "remembering"]
 
 _CHECK_ORDER = 24  # a continuous group is verified on this many rotations per coset
+# ... and with the three-way decision, where each checked element must be accepted: every check
+# costs power on a small buffer, and the sweep's circle (almost nowhere rejected) has already
+# ruled out finite orders the grid resolves
+_CHECK_ORDER_BOUNDS = 8
 
 
 _MERGE = 0.2  # max-abs entry distance under which approximate 3-D elements are one element
@@ -96,7 +100,7 @@ def remembering(test: Callable[[torch.Tensor], torch.Tensor]) -> Callable[[torch
     """``test`` that answers each matrix (bit for bit) once: the assembly tests a group's elements
     while verifying it, and the report describes the same elements with their confidences; a
     call on few matrices costs mostly its fixed overhead."""
-    seen: dict[bytes, float] = {}
+    seen: dict[bytes, object] = {}  # a float, or a row of floats for a test that answers several
 
     def test_once(mats: torch.Tensor) -> torch.Tensor:
         flat = mats.detach().to(torch.float64).cpu().contiguous()
@@ -107,12 +111,22 @@ def remembering(test: Callable[[torch.Tensor], torch.Tensor]) -> Callable[[torch
             seen.update((keys[i], c) for i, c in zip(todo, fresh))
         return torch.tensor([seen[k] for k in keys], dtype=torch.float64)
 
+    test_once.seen = seen  # what was answered: the number of distinct matrices decided
     return test_once
 
 
 def _verify(group: Group, test: Callable[[torch.Tensor], torch.Tensor], threshold: float, known: Group | None,
-            strict: bool, batch: int = 8) -> bool:
-    els = group._lacking(known, _CHECK_ORDER)  # only what the group built so far lacks needs a test
+            strict: bool, batch: int = 8, bounds=None) -> bool:
+    els = group._lacking(known, _CHECK_ORDER if bounds is None else _CHECK_ORDER_BOUNDS)
+    if bounds is not None:
+        # the three-way closure rule: no element of the trial shown worse than the margin, and
+        # at least half of the new ones shown as good (its generator is accepted before the
+        # trial is built). Every element accepted alone would lose true groups with many
+        # elements to chance: each misses acceptance with some probability on a small buffer.
+        if els.shape[0] == 0:
+            return True
+        b = bounds(els)
+        return bool((b[:, 0] >= threshold).all())
     # in batches of `batch`, then twice, four times as many, ..., stopping at the first failure:
     # a wrong trial often closes to a large group, and a right one pays few calls
     start, size = 0, batch
@@ -128,7 +142,8 @@ def _verify(group: Group, test: Callable[[torch.Tensor], torch.Tensor], threshol
 def assemble_group(dim: int, elements: torch.Tensor, confidences: torch.Tensor,
                    continuous_axis, test: Callable[[torch.Tensor], torch.Tensor], threshold: float, *,
                    atol: float, strict: bool = False, slack: torch.Tensor | None = None,
-                   refine: Callable[[torch.Tensor], torch.Tensor] | None = None, batch: int = 8) -> Group:
+                   refine: Callable[[torch.Tensor], torch.Tensor] | None = None, batch: int = 8,
+                   bounds: Callable[[torch.Tensor], torch.Tensor] | None = None) -> Group:
     """Greedy: add candidate elements, best first, whenever the enlarged closure still passes.
 
     Candidates within their ``slack`` of the group built so far are skipped before they are
@@ -146,6 +161,11 @@ def assemble_group(dim: int, elements: torch.Tensor, confidences: torch.Tensor,
         batch: elements in the first call of ``test`` when a trial group is verified (then twice,
             four times as many, ...): small where a call's cost grows with its elements, large
             where it is mostly a fixed overhead.
+        bounds: ``(M, d, d) -> (M, 2)`` lower and upper bounds (the calibrated mode's three-way
+            decision): a candidate must be accepted itself, and a trial group passes when none of
+            its new elements is rejected and at least half are accepted; the continuous group's
+            turns are checked so too (its circle may hold undecided angles). Without it every
+            element must pass ``test``.
     """
     order = torch.argsort(confidences.cpu(), descending=True).tolist()
     mats = elements.detach().to(torch.float64).cpu()
@@ -162,10 +182,14 @@ def assemble_group(dim: int, elements: torch.Tensor, confidences: torch.Tensor,
     if continuous_axis is not None:
         axis = None if dim == 2 else torch.as_tensor(continuous_axis, dtype=torch.float64)
         group = Group.continuous(axis=axis, dim=dim, atol=atol)
+        if bounds is not None and not _verify(group, test, threshold, None, strict, batch, bounds):
+            # the sweep's circle included undecided angles, and a checked turn is not accepted
+            return assemble_group(dim, elements, confidences, None, test, threshold, atol=atol, strict=strict,
+                                  slack=slack, refine=refine, batch=batch, bounds=bounds)
         extras: list[torch.Tensor] = []
         for i in order:
             h = prepare(i, group)
-            if h is None:
+            if h is None or (bounds is not None and float(bounds(h[None])[0, 0]) < threshold):
                 continue
             if dim == 3:
                 image = float(h @ axis @ axis)
@@ -181,18 +205,18 @@ def assemble_group(dim: int, elements: torch.Tensor, confidences: torch.Tensor,
                 trial = Group.continuous(axis=axis, extra=torch.stack(extras + [h]), dim=dim, atol=atol)
             except ValueError:
                 continue
-            if _verify(trial, test, threshold, group, strict, batch):
+            if _verify(trial, test, threshold, group, strict, batch, bounds):
                 group, extras = trial, extras + [h]
         return group
     group = Group.trivial(dim)
     for i in order:
         h = prepare(i, group)
-        if h is None:
-            continue
+        if h is None or (bounds is not None and float(bounds(h[None])[0, 0]) < threshold):
+            continue  # nothing new, or a generator that is not accepted itself
         try:
             trial = _close(torch.cat([group.generators, h[None]]) if group.order > 1 else h[None], atol)
         except ValueError:
             continue
-        if _verify(trial, test, threshold, group, strict, batch):
+        if _verify(trial, test, threshold, group, strict, batch, bounds):
             group = trial
     return group

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
 import torch
 
 from ..transforms import describe_matrix, perpendicular, rotation_3d
+from ..groups import Group
 from .assemble import assemble_group, remembering
-from .calibration import BLOCKS, KNN, Calibration, calibrate, decision_threshold
+from .calibration import ALPHA, BLOCKS, KNN, Calibration, Judgement, calibrate, decision_threshold
 from .frame import orient_group
 from .candidates import Family, grid_count, planar_families, spatial_families, symmetry_axis
 from .nearest import ScaledNearest
@@ -20,6 +22,7 @@ from .soft import kernel_weights, refine
 __all__ = ["calibrated_discover"]
 
 _MAX_GRID = 4096
+_FULL_REJECTED = 0.02  # at most this share of a rotation family's angles rejected: tried as continuous
 
 
 def _fibonacci_hemisphere(n: int, dtype=torch.float64) -> torch.Tensor:
@@ -71,8 +74,8 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, spli
     cal = calibrate(pts, num_tests=num_tests, generator=gen, split=split)
     if epsilon is not None:  # a fixed radius instead of the adaptive one
         cal = cal.with_fixed_radius(epsilon)
-    if threshold is not None:
-        cal.threshold = threshold
+    if threshold is not None:  # the plain rule confidence >= threshold instead of the three-way one
+        cal = cal.with_fixed_threshold(threshold)
     timings["calibrate"] = time.perf_counter() - t0
 
     # the grid must resolve the narrowest band: about (tolerance / radius) wide
@@ -87,7 +90,7 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, spli
     results: list[tuple[Family, FamilyResult]] = []
     if d == 2:
         for fam in planar_families(device=pts.device):
-            results.append((fam, sweep_family(fam, folds, step, count)))
+            results.append((fam, sweep_family(fam, folds, step, count, cal.judge_hits)))
     else:
         found = symmetry_axis(pts, generator=gen)
         eye = torch.eye(3, dtype=torch.float64, device=pts.device)
@@ -98,17 +101,22 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, spli
             main = _screen_axes(cal, step, count)
         for axis in _dedupe_axes(main):
             for fam in spatial_families(axis):
-                results.append((fam, sweep_family(fam, folds, step, count)))
+                results.append((fam, sweep_family(fam, folds, step, count, cal.judge_hits)))
         # the paper's coordinate axes, always (cheap, and what users look for first)
         for axis in _dedupe_axes(main + [eye[i] for i in range(3)])[len(_dedupe_axes(main)):]:
             for fam in spatial_families(axis, kinds=("rotation", "rotoreflection")):
-                results.append((fam, sweep_family(fam, folds, step, count)))
-    for _, res in results:
-        res.accepted = res.confidence >= cal.threshold
+                results.append((fam, sweep_family(fam, folds, step, count, cal.judge_hits)))
     timings["sweep"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    reps, conts = representatives(results, max_gap=2)
+    # a rotation family refuted almost nowhere on the circle is tried as a continuous group even
+    # where single grid angles stayed undecided: its checked turns, each accepted, decide.
+    # "Almost": each of thousands of angles is rejected by chance at rate ALPHA.
+    loose = [(fam, dataclasses.replace(res, accepted=torch.ones_like(res.accepted))
+              if fam is not None and fam.kind == "rotation" and not bool(res.accepted.all())
+              and float((~(res.accepted | res.undecided)).double().mean()) <= _FULL_REJECTED
+              else res) for fam, res in results]
+    reps, conts = representatives(loose, max_gap=2)
     mats = torch.stack([m for m, _, _ in reps]) if reps else torch.zeros(0, d, d, dtype=torch.float64)
     confs = torch.tensor([c for _, c, _ in reps], dtype=torch.float64)
     slack = torch.tensor([w for _, _, w in reps], dtype=torch.float64)
@@ -118,30 +126,144 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, spli
     def refine_one(m):
         return refine(m.to(pts.device), f0.reference.double(), sub, f0.radius.double())
 
-    test = remembering(lambda m: cal.confidence(m.to(pts.device)).double().cpu())
+    judged = remembering(lambda m: _bounds(cal.judge(m.to(pts.device))))
+
+    def test(m):  # the lower bound: accepted iff >= cal.threshold
+        return judged(m)[:, 1] if m.shape[0] else torch.zeros(0, dtype=torch.float64)
     atol = min(0.05, max(1e-3, 2 * cal.median_radius / max(r_rms, 1e-12)))
     cont = None
     if conts:
         cont = conts[0][1] if d == 2 else _refine_axis(conts[0][1], cal, step)
-    group = assemble_group(d, mats, confs, cont, test, cal.threshold, atol=atol, slack=slack, refine=refine_one)
+    bounds = None if cal.z == 0 else (lambda m: judged(m)[:, 1:] if m.shape[0] else torch.zeros(0, 2))
+    group = _spherical(conts, test, cal.threshold) if d == 3 else None
+    if group is None:
+        group = assemble_group(d, mats, confs, cont, test, cal.threshold, atol=atol, slack=slack,
+                               refine=refine_one, bounds=bounds)
     timings["group"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     blocks = torch.arange(n) * BLOCKS // n if cal.split == "blocks" else None  # as calibrate's split
-    group, frame = orient_group(group, pts, test, cal.threshold, generator=gen, blocks=blocks)
+    group, frame = orient_group(group, pts, test, cal.threshold, generator=gen, blocks=blocks, bounds=bounds)
     timings["frame"] = time.perf_counter() - t0
     params = {"method": "calibrated", "scale": cal.scale, "knn": KNN, "median_radius": cal.median_radius * unit,
               "baseline": cal.baseline, "threshold": cal.threshold, "num_tests": cal.num_tests,
               "reference_points": int(cal.folds[0].reference.shape[0]), "angle_increment": step, "snap_atol": atol,
               "seed": seed, "device": str(pts.device), "epsilon": None if epsilon is None else epsilon * unit,
               "split": cal.split, "distinct_points": n, "duplicates": given.shape[0] - n,
-              "design_effect": cal.deff, "frame": _frame_params(frame)}
+              "design_effect": cal.deff, "frame": _frame_params(frame), **_decision_params(cal, judged)}
     elements = describe_elements(group, test)
+    for e in elements:  # the point estimate as the confidence, the bound beside it
+        if e.get("confidence") is not None:
+            c, lo, hi = judged(torch.tensor(e["matrix"], dtype=torch.float64)[None])[0].tolist()
+            e.update(confidence=c, lower=lo, upper=hi)
+    undecided = _undecided(results, group, judged, cal, atol, n)
     if frame is not None:
         for e in elements:
             err = frame["fit"].element_stderr(torch.tensor(e["matrix"], dtype=torch.float64))
             e["stderr"] = err if math.isfinite(err) else None  # JSON has no infinity
     return SymmetryReport("calibrated", d, given.shape[0], params, [r for _, r in results],
-                          elements, group, timings, point_sample(given, gen))
+                          elements, group, timings, point_sample(given, gen), undecided)
+
+
+def _spherical(conts, test, threshold: float) -> Group | None:
+    """SO(3) or O(3) when rotations about two different axes were accepted over the whole circle
+    and the rotations of the octahedral group (in any frame: SO(3) has no preferred one) each pass;
+    O(3) when its improper coset passes too. ``None`` otherwise (one axis at most)."""
+    axes = [a for _, a in conts if a is not True]
+    if not any(abs(float(a @ b)) < 0.9 for i, a in enumerate(axes) for b in axes[:i]):
+        return None
+    rotations = Group.so3().discretize(24).elements[1:]
+    if not bool((test(rotations) >= threshold).all()):
+        return None
+    full = Group.o3().discretize(24).elements
+    improper = full[torch.linalg.det(full) < 0]
+    return Group.o3() if bool((test(improper) >= threshold).all()) else Group.so3()
+
+
+def _bounds(j: Judgement) -> torch.Tensor:
+    return torch.stack([j.confidence, j.lower, j.upper], 1).double().cpu()
+
+
+def _decision_params(cal: Calibration, judged) -> dict:
+    """What the report states about the decision: its margin, error rates and power."""
+    if cal.z == 0:  # a user's fixed threshold: no interval, no guarantee
+        return {"margin": None, "alpha": None, "decisions": len(judged.seen)}
+    # under the floor variance (a Bernoulli excess of the margin), a candidate whose excess is
+    # margin + 2 z se is rejected with probability 1 - ALPHA: the smallest excess the buffer refutes
+    se = math.sqrt(cal.margin * (1 - cal.margin) * max(cal.deff, 1.0) / cal.num_tests)
+    return {"margin": cal.margin, "alpha": ALPHA, "z": cal.z,
+            "support_baseline": cal.support_baseline, "support_effective_tests": cal.effective_tests,
+            "detectable_excess": cal.margin + 2 * cal.z * se, "decisions": len(judged.seen)}
+
+
+_MAX_UNDECIDED = 12
+
+
+def _undecided(results, group, judged, cal: Calibration, atol: float, n: int) -> list[dict]:
+    """The candidates outside ``group`` that the buffer neither accepts nor rejects.
+
+    The peaks of every family's confidence over its not-rejected angles (a run of undecided
+    angles can cover most of the circle on a small buffer: its centre means nothing, its peaks
+    are where elements would be), outside the group, judged again as matrices: those whose own
+    interval straddles the threshold, and those accepted alone whose closure with the group was
+    not (an element of it undecided). Each with the points that would decide it
+    (:meth:`Calibration.tests_needed`, scaled from tests to points).
+    """
+    if cal.z == 0:
+        return []
+    mats = []
+    if group.is_finite:
+        members = group.elements
+        member_upper = judged(members)[:, 2]
+    for fam, res in results:
+        for i in _peaks(res.confidence, res.accepted | res.undecided).tolist():
+            m = res.matrices[i].double()
+            if fam is not None and fam.kind == "rotation" and min(i, res.confidence.numel() - i) <= _PEAK_WINDOW:
+                continue  # the identity's own neighbourhood
+            if not group.is_finite:
+                if not group.contains(m, atol=_NEAR):
+                    mats.append(m)
+                continue
+            # a shoulder of an element's band: near it and no better than it can be
+            dist = (members - m).abs().amax(dim=(1, 2))
+            j = int(dist.argmin())
+            if float(dist[j]) < _NEAR and float(res.confidence[i]) <= float(member_upper[j]):
+                continue
+            mats.append(m)
+    out: list[dict] = []
+    for m in mats:
+        if any(float((m - torch.tensor(o["matrix"], dtype=torch.float64)).abs().max()) < 1e-6 for o in out):
+            continue
+        c, lo, hi = judged(m[None])[0].tolist()
+        if hi < cal.threshold:
+            continue  # rejected as a matrix (a band centre between two undecided angles)
+        verdict = Judgement(torch.tensor([c]), torch.tensor([lo]), torch.tensor([hi]), cal.threshold)
+        tests = float(cal.tests_needed(verdict)[0]) if bool(verdict.undecided[0]) else None
+        points = None if tests is None or not math.isfinite(tests) else math.ceil(tests * n / cal.num_tests)
+        out.append({**describe_matrix(m), "confidence": c, "lower": lo, "upper": hi, "matrix": m.tolist(),
+                    "decision": "undecided" if tests is not None else "closure undecided",
+                    "points_needed": points})
+    out.sort(key=lambda e: -e["upper"])
+    return out[:_MAX_UNDECIDED]
+
+
+_NEAR = math.sin(math.radians(20))  # max-abs entries: 10 degrees of a mirror line, 20 of a rotation
+_PEAK_WINDOW = 4  # grid angles each side: a peak is the best in its window (about two tolerance widths)
+
+
+def _peaks(conf: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Indices of the circular local maxima of ``conf`` within ``mask``, best first (a plateau:
+    its first index)."""
+    n = conf.numel()
+    if n == 0 or not bool(mask.any()):
+        return torch.zeros(0, dtype=torch.long)
+    w = min(_PEAK_WINDOW, (n - 1) // 2)
+    c = conf.double()
+    padded = torch.cat([c[n - w:], c, c[:w]]) if w else c
+    best = padded.unfold(0, 2 * w + 1, 1).max(dim=1).values if w else c
+    earlier = torch.stack([torch.roll(c, k) == c for k in range(1, w + 1)]).any(0) if w else torch.zeros_like(mask)
+    peak = mask & (c >= best) & ~earlier
+    idx = peak.nonzero().flatten()
+    return idx[torch.argsort(c[idx], descending=True)]
 
 
 def _frame_params(frame: dict | None) -> dict | None:

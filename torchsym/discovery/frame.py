@@ -45,7 +45,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from scipy.spatial import ConvexHull, QhullError
 
 from ..groups import Group
 from ..transforms import describe_matrix, rotation_2d, rotation_3d
@@ -162,6 +161,10 @@ class FrameFit:
 
 def _hull(points: torch.Tensor) -> np.ndarray | None:
     """The vertices of the convex hull of ``points`` (``None`` when it is flat: no volume)."""
+    # imported here: scipy.spatial costs about half a second, which every `import torchsym`
+    # would pay for a fit that only the calibrated mode's finite and 3-D groups run
+    from scipy.spatial import ConvexHull, QhullError  # noqa: PLC0415
+
     p = points.detach().cpu().numpy()
     try:
         return p[ConvexHull(p).vertices]
@@ -171,6 +174,8 @@ def _hull(points: torch.Tensor) -> np.ndarray | None:
 
 def _union_volume(hull: np.ndarray, moving: np.ndarray, rot: np.ndarray) -> float:
     """Area (2-D) or volume (3-D) of the hull of ``X`` and its copies ``g X``, ``g = R m R^T``."""
+    from scipy.spatial import ConvexHull  # noqa: PLC0415 - see _hull
+
     g = rot @ moving @ rot.T  # (K, d, d)
     copies = np.concatenate([hull[None], hull[None] @ g.transpose(0, 2, 1)]).reshape(-1, hull.shape[1])
     return float(ConvexHull(copies).volume)
@@ -405,7 +410,8 @@ def _passes(test, threshold: float, mats: torch.Tensor) -> bool:
 
 
 def orient_group(group: Group, points: torch.Tensor, test, threshold: float, *,
-                 generator: torch.Generator, blocks: torch.Tensor | None = None) -> tuple[Group, dict | None]:
+                 generator: torch.Generator, blocks: torch.Tensor | None = None,
+                 bounds=None) -> tuple[Group, dict | None]:
     """Refine the found ``group``'s orientation on ``points`` and snap it where the fit allows.
 
     The refined (and the snapped) group must still pass the calibrated ``test`` on every element,
@@ -413,12 +419,14 @@ def orient_group(group: Group, points: torch.Tensor, test, threshold: float, *,
     identified direction), ``rate``, ``refined``, ``snapped``, ``snap_distance`` (standard errors
     in the Mahalanobis sense; ``None`` when nothing was near) and ``fit`` (the :class:`FrameFit`,
     not serialised); ``None`` when the group has no orientation to fit. ``blocks``: as
-    :func:`fit_frame`.
+    :func:`fit_frame`. ``bounds``: the three-way decision's ``(M, d, d) -> (M, 2)`` lower and
+    upper bounds; with it a group passes when none of its elements is rejected and at least half
+    are accepted (the assembly's closure rule), instead of every element passing ``test``.
     """
     if group.is_finite and group.order == 1:
         return group, None
-    if not group.is_finite and group.dim == 2:
-        return group, None  # every rotation about the origin: no orientation
+    if not group.is_finite and group.axis is None:
+        return group, None  # every rotation about the origin (2-D; SO(3), O(3)): no orientation
     els = group.elements if group.is_finite else group.discretize(_CONTINUOUS_TURNS).elements
     fit = fit_frame(points, els, generator=generator, blocks=blocks)
     if fit is None:
@@ -440,6 +448,9 @@ def orient_group(group: Group, points: torch.Tensor, test, threshold: float, *,
         if candidate is None:
             return False
         mats = candidate.elements if candidate.is_finite else candidate.discretize(_CONTINUOUS_TURNS).elements
+        if bounds is not None:
+            b = bounds(mats[1:])
+            return bool((b[:, 1] >= threshold).all()) and float((b[:, 0] >= threshold).double().mean()) >= 0.5
         return _passes(test, threshold, mats[1:])
 
     refined = rebuild(fit.rotation)

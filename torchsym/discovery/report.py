@@ -13,9 +13,14 @@ from .._io import atomic_write_text
 from ..groups import Group
 from .bands import circular_runs
 
-__all__ = ["Candidate", "FamilyResult", "SymmetryReport"]
+__all__ = ["Candidate", "FamilyResult", "InconclusiveWarning", "SymmetryReport"]
 
 FORMAT = "torchsym.SymmetryReport/1"
+
+
+class InconclusiveWarning(UserWarning):
+    """:func:`torchsym.discover` left candidates undecided: the group may be a subgroup of the
+    symmetry (``report.undecided`` says what a larger buffer would settle)."""
 
 
 @dataclass
@@ -42,6 +47,11 @@ class FamilyResult:
     confidence: torch.Tensor  # (A,)
     accepted: torch.Tensor  # (A,) bool
     describe: list = field(default_factory=list)  # per member: {"kind", "axis", "angle"}
+    undecided: torch.Tensor | None = None  # (A,) bool: neither accepted nor rejected (calibrated mode)
+
+    def __post_init__(self):
+        if self.undecided is None:
+            self.undecided = torch.zeros_like(self.accepted)
 
     def candidates(self) -> list[Candidate]:
         return [
@@ -58,6 +68,7 @@ class FamilyResult:
             "matrices": self.matrices.tolist(),
             "confidence": self.confidence.tolist(),
             "accepted": self.accepted.tolist(),
+            "undecided": self.undecided.tolist(),
             "describe": self.describe,
         }
 
@@ -71,6 +82,7 @@ class FamilyResult:
             confidence=torch.tensor(d["confidence"], dtype=torch.float64),
             accepted=torch.tensor(d["accepted"], dtype=torch.bool),
             describe=list(d["describe"]),
+            undecided=torch.tensor(d["undecided"], dtype=torch.bool) if "undecided" in d else None,
         )
 
 
@@ -98,6 +110,9 @@ class SymmetryReport:
         group: the exact :class:`~torchsym.Group` the accepted elements generate.
         timings: seconds per stage.
         points: up to 2000 of the buffer's points, for the figures (:meth:`plot`).
+        undecided: the candidates the buffer could neither accept nor reject (calibrated mode), as
+            dicts like ``elements`` with their ``lower``/``upper`` bounds and the ``points_needed``
+            to decide them; empty when the decision is :attr:`conclusive`.
     """
 
     method: str
@@ -109,6 +124,31 @@ class SymmetryReport:
     group: Group
     timings: dict
     points: torch.Tensor | None = None
+    undecided: list[dict] = field(default_factory=list)
+
+    @property
+    def conclusive(self) -> bool:
+        """Whether every candidate was decided: nothing outside the group is left undecided.
+
+        When ``False``, :attr:`group` is what the buffer shows, and the true group may be
+        larger: :attr:`undecided` lists what a larger buffer would settle.
+        """
+        return not self.undecided
+
+    @property
+    def warning(self) -> str | None:
+        """A one-line warning when the decision is not conclusive, else ``None``."""
+        if self.conclusive:
+            return None
+        need = [e.get("points_needed") for e in self.undecided]
+        need = [n for n in need if n is not None and math.isfinite(n)]
+        more = f"; about {int(max(need)):,} points would decide them" if need else ""
+        base = self.params.get("baseline")
+        if base is not None and base < 0.5 and self.params.get("epsilon") is not None:
+            more += (f" (epsilon={self.params['epsilon']:g} is finer than the buffer's sampling: the identity "
+                     f"matches only {base:.0%} of fresh points; leave epsilon unset)")
+        return (f"inconclusive: {len(self.undecided)} candidate(s) neither accepted nor rejected; "
+                f"{self.group.name} is what this buffer shows, the symmetry may be larger{more}")
 
     @property
     def candidates(self) -> list[Candidate]:
@@ -133,6 +173,7 @@ class SymmetryReport:
             "group": self.group.to_dict(),
             "timings": self.timings,
             "points": None if self.points is None else self.points.tolist(),
+            "undecided": [{**e, "matrix": torch.as_tensor(e["matrix"]).tolist()} for e in self.undecided],
         }
 
     @classmethod
@@ -141,6 +182,7 @@ class SymmetryReport:
             raise ValueError(f"not a torchsym symmetry report (expected format {FORMAT!r})")
         try:
             _check_elements(d["elements"], d["dim"])
+            _check_elements(d.get("undecided", []), d["dim"], "undecided")
             report = cls(
                 method=str(d["method"]),
                 dim=int(d["dim"]),
@@ -151,6 +193,7 @@ class SymmetryReport:
                 group=Group.from_dict(d["group"]),
                 timings=dict(d["timings"]),
                 points=None if d.get("points") is None else torch.tensor(d["points"], dtype=torch.float32),
+                undecided=list(d.get("undecided", [])),
             )
             str(report)  # a report that loads can be printed: its params and families hold what that reads
         except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
@@ -192,8 +235,13 @@ class SymmetryReport:
         else:
             lines.append(f"  tolerance: {p['scale']:.3g} x {p['knn']}-NN distance (median radius "
                          f"{p['median_radius']:.3g}); identity confidence {p['baseline']:.3f}; "
-                         f"accept if confidence >= {p['threshold']:.3f}; {p['num_tests']} held-out tests"
-                         + _split_note(p))
+                         f"{p['num_tests']} held-out tests" + _split_note(p))
+            if p.get("alpha") is not None:
+                lines.append(f"  decision: accepted if lower bound >= {p['threshold']:.3f} (excess miss rate "
+                             f"<= {p['margin']:.3g}), rejected if upper bound < it; error rate "
+                             f"{p['alpha']:g} per decision each way")
+            else:
+                lines.append(f"  decision: accepted if confidence >= {p['threshold']:.3f}")
         lines.append(f"  {'family':<40} {'tested':>6} {'accepted':>8}  max conf  accepted angles (deg)")
         for fam in self.families:
             acc = fam.accepted
@@ -222,6 +270,16 @@ class SymmetryReport:
                          f"  confidence {e['confidence']:.3f}")
         if len(self.elements) > len(shown):
             lines.append(f"    ... and {len(self.elements) - len(shown)} more elements")
+        for e in self.undecided[:6]:
+            ax = "" if e.get("axis") is None else " axis (" + ", ".join(f"{c:+.3f}" for c in e["axis"]) + ")"
+            n = e.get("points_needed")
+            need = f", ~{int(n):,} points to decide" if n is not None and math.isfinite(n) else ""
+            lines.append(f"    undecided: {e['kind']:<15}{ax} angle {math.degrees(e['angle']):7.2f} deg  "
+                         f"confidence {e['confidence']:.3f} [{e['lower']:.3f}, {e['upper']:.3f}]{need}")
+        if len(self.undecided) > 6:
+            lines.append(f"    ... and {len(self.undecided) - 6} more undecided")
+        if self.warning:
+            lines.append(f"  warning: {self.warning}")
         t = ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in self.timings.items())
         lines.append(f"  timings: {t}")
         return "\n".join(lines)
@@ -242,30 +300,32 @@ def _frame_note(frame: dict | None) -> str:
     return f"; {err}, kept as found (the fitted frame failed the test)"
 
 
-def _check_elements(elements, dim) -> None:
+def _check_elements(elements, dim, name: str = "elements") -> None:
     """``ValueError`` unless ``elements`` is a list of element descriptions that ``__str__`` and
     ``plot`` can read: kind, a ``dim x dim`` matrix, a numeric angle, an axis of ``dim`` numbers or
     null, a numeric or null confidence (and stderr)."""
     if not isinstance(elements, list):
-        raise ValueError(f"'elements' must be a list, got {type(elements).__name__}")
+        raise ValueError(f"{name!r} must be a list, got {type(elements).__name__}")
     if dim not in (2, 3):
         raise ValueError(f"'dim' must be 2 or 3, got {dim!r}")
     for i, e in enumerate(elements):
         if not isinstance(e, dict) or not isinstance(e.get("kind"), str):
-            raise ValueError(f"elements[{i}] must be an object with a 'kind'")
+            raise ValueError(f"{name}[{i}] must be an object with a 'kind'")
         m = e.get("matrix")
         if (not isinstance(m, list) or len(m) != dim
                 or any(not isinstance(row, list) or len(row) != dim or not all(_is_number(x) for x in row)
                        for row in m)):
-            raise ValueError(f"elements[{i}]['matrix'] must be a {dim} x {dim} list of numbers")
+            raise ValueError(f"{name}[{i}]['matrix'] must be a {dim} x {dim} list of numbers")
         if not _is_number(e.get("angle")):
-            raise ValueError(f"elements[{i}]['angle'] must be a number")
+            raise ValueError(f"{name}[{i}]['angle'] must be a number")
         axis = e.get("axis")
         if axis is not None and (not isinstance(axis, list) or not all(_is_number(x) for x in axis)):
-            raise ValueError(f"elements[{i}]['axis'] must be a list of numbers or null")
-        for key in ("confidence", "stderr"):
+            raise ValueError(f"{name}[{i}]['axis'] must be a list of numbers or null")
+        for key in ("confidence", "stderr", "lower", "upper", "points_needed"):
             if e.get(key) is not None and not _is_number(e[key]):
-                raise ValueError(f"elements[{i}][{key!r}] must be a number or null")
+                raise ValueError(f"{name}[{i}][{key!r}] must be a number or null")
+        if name == "undecided" and not all(_is_number(e.get(k)) for k in ("confidence", "lower", "upper")):
+            raise ValueError(f"{name}[{i}] needs numeric 'confidence', 'lower' and 'upper'")
 
 
 def _is_number(x) -> bool:

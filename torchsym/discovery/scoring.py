@@ -27,11 +27,21 @@ def point_sample(points: torch.Tensor, generator: torch.Generator) -> torch.Tens
     return points.detach().float().cpu()
 
 
-def sweep_family(fam: Family, folds, increment, count) -> FamilyResult:
-    """Score a family; ``folds`` is a list of ``(tests, buffer, radius)``, the hits pooled."""
+def sweep_family(fam: Family, folds, increment, count, judge=None) -> FamilyResult:
+    """Score a family; ``folds`` is a list of ``(tests, buffer, radius)``, the hits pooled.
+
+    ``judge`` (the calibrated mode's :meth:`~.calibration.Calibration.judge_hits`) maps the
+    ``(T, count)`` hits to a three-way decision, which sets the members' confidence, accepted
+    and undecided flags; without it the confidence is the plain hit rate (accepted set later).
+    """
     hits = torch.cat([sweep_hits(tests @ fam.pre.to(tests.dtype).T, buffer, fam.axis, increment, count, radius)
                       for tests, buffer, radius in folds])
-    return family_result(fam, hits, increment, count)
+    if judge is None:
+        return family_result(fam, hits, increment, count)
+    verdict = judge(hits)
+    res = family_result(fam, None, increment, count, conf=verdict.confidence)
+    res.accepted, res.undecided = verdict.accepted, verdict.undecided
+    return res
 
 
 def grid_families(fams: list[Family], tests, buffer, grid, increment, count, rotations=None) -> list[FamilyResult]:
@@ -114,8 +124,7 @@ def representatives(families: list[tuple[Family, FamilyResult]], max_gap: int = 
             m = fam.matrices(torch.tensor([c], dtype=torch.float64, device=fam.pre.device))[0].cpu()
             k = int(torch.argmin(torch.abs(torch.remainder(res.params - c + math.pi, 2 * math.pi) - math.pi)))
             reps.append((m, float(res.confidence[k]), w / 2))
-    # several fully accepted axes would mean SO(3), which Group cannot hold yet: keep the most
-    # confident axis (the report's params say how many there were)
+    # most confident first; several axes mean SO(3) or O(3) (calibrated._spherical)
     conts.sort(key=lambda t: -t[0])
     return reps, conts
 

@@ -96,7 +96,8 @@ def run(name: str, seed: int) -> dict:
         report = torchsym.discover(make, seed=seed, progress=False, **kwargs)
     else:
         report = torchsym.discover(make(g) @ turn.T, seed=seed, **kwargs)
-    return {"case": name, "seed": seed, "group": report.group.name, "conclusive": report.conclusive,
+    conclusive = getattr(report, "conclusive", True)  # (run on older code for a comparison: no such flag)
+    return {"case": name, "seed": seed, "group": report.group.name, "conclusive": conclusive,
             "verdict": classify(report, truth, turn), "seconds": time.perf_counter() - t0}
 
 

@@ -39,8 +39,14 @@ scale, the density and the shape of the buffer (its Sec. IV-B). Here:
      candidates undecided instead of accepting them (the group is built from accepted ones
      only), and the report says how many points would decide them.
 
-   ``se`` is never taken below the one a Bernoulli excess of ``delta`` would have on these tests:
-   a tiny buffer on which a candidate and the identity happen to hit alike is not evidence.
+   ``se`` is never taken below that of independent misses at the margin (the candidate's at
+   ``m0 + delta``, the identity's at ``m0``): a tiny buffer on which a candidate and the identity
+   happen to hit alike is not evidence, and under about 140 tests nothing can be accepted (the
+   best of thousands of swept angles would otherwise beat a noisy baseline by chance). Below an
+   identity hit rate of ``MIN_BASELINE`` (a user's ``epsilon`` finer than the sampling) nothing
+   is accepted either. A group is accepted when its generators and every element of its closure
+   are (the closure's elements are checked; a continuous group's on 8 turns per coset,
+   ``assemble._CHECK_ORDER_BOUNDS``).
 
    **The support veto.** The same paired excess weighted by the inverse of the buffer's density
    at each test (``w_t ~ rho_k(t)^d``, its k-NN distance to the reference to the power of the
@@ -49,9 +55,9 @@ scale, the density and the shape of the buffer (its Sec. IV-B). Here:
    excess is significantly above zero (at ``Z_VETO``, per candidate) is not accepted (it loses
    the sparse parts of the shape: a square with 80 % of its points in a central disc otherwise
    accepted ``D13``), and one whose weighted excess is significantly above ``delta`` (at the
-   same ``z``) is rejected. The weighted test only vetoes:
-   as the decision itself its interval is too wide on exploration buffers, whose rarely visited
-   ends hold a few heavy tests (InvertedPendulum's cart far out loses its mirror at 1000 points).
+   same ``z``) is rejected. The weighted test only vetoes: as the decision itself its interval
+   is too wide on exploration buffers, whose rarely visited ends hold a few heavy tests
+   (InvertedPendulum's cart far out loses its mirror at 1000 points).
 
    The decision is expressed on the scale of confidences: ``confidence`` is the hit rate,
    ``lower``/``upper`` are ``confidence -/+ z se`` and ``threshold = baseline - delta``; accepted
@@ -255,10 +261,6 @@ class Calibration:
     def judge(self, matrices: torch.Tensor) -> Judgement:
         """The three-way decision on ``(K, d, d)`` matrices."""
         return self.judge_hits(self.hits(matrices))
-
-    def score(self, matrices: torch.Tensor) -> torch.Tensor:
-        """``(K,)`` lower bounds: accepted iff ``>= threshold`` (the test handed to the assembly)."""
-        return self.judge(matrices).lower
 
     def confidence(self, matrices: torch.Tensor) -> torch.Tensor:
         """Hit rate of ``(K, d, d)`` matrices on the held-out tests, ``(K,)`` (CPU)."""

@@ -104,3 +104,15 @@ def test_a_ball_and_a_spherical_shell_are_o3(shell, seed):
 def test_a_half_ball_on_a_table_stays_cinfv():
     report = torchsym.discover(demo_points("dome", 3000, seed=53), seed=53)
     assert report.group.name == "Cinfv"
+
+
+def test_representations_treat_the_spherical_groups_as_the_other_continuous_ones():
+    from torchsym.groups import representations
+    from torchsym.groups.group import ContinuousGroupError
+
+    for group in (Group.so3(), Group.o3()):
+        with pytest.raises(ContinuousGroupError, match="discretize"):
+            representations.standard(group)
+        rep = representations.standard(group.discretize(60))
+        assert rep.size == 3 and rep.check_homomorphism() < 1e-10
+        assert rep.matrices.shape[0] == (60 if group.name == "SO(3)" else 120)

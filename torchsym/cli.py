@@ -42,7 +42,9 @@ def _load_points(path: str):
                                                                                     weights_only=True)
     except Exception as exc:  # noqa: BLE001 - any failure to read is the same answer: not a points file
         first = (str(exc).strip().splitlines() or [""])[0]  # torch's messages run over many lines
-        raise CLIError(f"cannot read {path} as a {p.suffix} array: {type(exc).__name__}: {first}") from None
+        first = first.split(". ")[0][:120]  # ... and its first line over several sentences
+        reason = f"{type(exc).__name__}: {first}" if first else f"{type(exc).__name__} (empty or truncated file)"
+        raise CLIError(f"cannot read {path} as a {p.suffix} array: {reason}") from None
     if not isinstance(obj, (torch.Tensor, np.ndarray)):
         raise CLIError(f"{path} does not hold a tensor")
     return obj

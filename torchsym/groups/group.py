@@ -504,7 +504,8 @@ class Group:
     """An exact finite or continuous subgroup of O(2) or O(3), stored in float64 on the CPU.
 
     Build one with :meth:`from_matrices`, :meth:`cyclic`, :meth:`dihedral`, :meth:`trivial`,
-    :meth:`so2`, :meth:`o2`, :meth:`continuous` or :meth:`from_dict` / :meth:`load`.
+    :meth:`octahedral`, :meth:`icosahedral`, :meth:`so2`, :meth:`o2`, :meth:`so3`, :meth:`o3`,
+    :meth:`continuous` or :meth:`from_dict` / :meth:`load`.
 
     Example:
         >>> g = Group.dihedral(4)

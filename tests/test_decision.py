@@ -153,3 +153,25 @@ def test_an_inconclusive_call_warns_in_python_and_on_the_command_line(capsys):
         assert main(["discover", "--demo", "square", "--buffer-size", "150", "--seed", "6"]) == 0
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"torchsym: warning: {report.warning}"]
+
+
+def test_degenerate_shapes_get_their_true_groups():
+    g = torch.Generator().manual_seed(71)
+    x = torch.rand(400, generator=g, dtype=torch.float64) * 2 - 1
+    turn = rotation_2d([float(torch.rand(1, generator=g)) * math.pi], dtype=torch.float64)[0]
+    segment = torch.stack([x, torch.zeros_like(x)], 1) @ turn.T  # a segment in the plane: D2
+    report = torchsym.discover(segment, seed=71)
+    assert report.group.name == "D2"
+    square = demo_points("square", 1500, seed=72).double()
+    flat = torch.cat([square, torch.zeros(1500, 1, dtype=torch.float64)], 1)  # z = 0 in space
+    assert torchsym.discover(flat, seed=72).group.name == "D4h"  # D4 times z -> -z
+
+
+@pytest.mark.parametrize("scale", [1e-12, 1e-6, 1e6, 1e12])
+def test_both_methods_are_scale_invariant(scale):
+    pts = demo_points("rectangle", 1500, seed=73).double()
+    base = torchsym.discover(pts, seed=73)
+    assert torchsym.discover(pts * scale, seed=73).group.name == base.group.name == "D2"
+    # the paper's epsilon is absolute: scaled along, the same answer
+    paper = torchsym.discover(pts, method="paper", epsilon=0.1, seed=73).group.name
+    assert torchsym.discover(pts * scale, method="paper", epsilon=0.1 * scale, seed=73).group.name == paper

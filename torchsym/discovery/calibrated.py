@@ -88,6 +88,12 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, spli
     t0 = time.perf_counter()
     folds = [(f.tests, f.reference, f.radius) for f in cal.folds]
     results: list[tuple[Family, FamilyResult]] = []
+    judged = remembering(lambda m: _bounds(cal.judge(m.to(pts.device))))
+
+    def test(m):  # the lower bound: accepted iff >= cal.threshold
+        return judged(m)[:, 1] if m.shape[0] else torch.zeros(0, dtype=torch.float64)
+
+    spherical = None
     if d == 2:
         for fam in planar_families(device=pts.device):
             results.append((fam, sweep_family(fam, folds, step, count, cal.judge_hits)))
@@ -99,13 +105,29 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, spli
             main = [_sharpen_axis(axis.to(pts.device), spread, cal, step, count)]
         else:
             main = _screen_axes(cal, step, count)
-        for axis in _dedupe_axes(main):
-            for fam in spatial_families(axis):
-                results.append((fam, sweep_family(fam, folds, step, count, cal.judge_hits)))
-        # the paper's coordinate axes, always (cheap, and what users look for first)
-        for axis in _dedupe_axes(main + [eye[i] for i in range(3)])[len(_dedupe_axes(main)):]:
-            for fam in spatial_families(axis, kinds=("rotation", "rotoreflection")):
-                results.append((fam, sweep_family(fam, folds, step, count, cal.judge_hits)))
+        axes = _dedupe_axes(main)
+        swept = {}
+        if found is None and len(axes) >= 2:
+            # isotropic moments: a ball is possible. The rotations about the two best axes first;
+            # both (nearly) full and SO(3) passing, the other families can add nothing
+            for i in (0, 1):
+                fam = spatial_families(axes[i], kinds=("rotation",))[0]
+                swept[i] = (fam, sweep_family(fam, folds, step, count, cal.judge_hits))
+            if all(_nearly_full(res) for _, res in swept.values()):
+                spherical = _spherical([(1.0, axes[0]), (1.0, axes[1])], test, cal.threshold)
+        if spherical is not None:
+            results = list(swept.values())
+        else:
+            for i, axis in enumerate(axes):
+                for fam in spatial_families(axis):
+                    if fam.kind == "rotation" and i in swept:
+                        results.append(swept[i])
+                    else:
+                        results.append((fam, sweep_family(fam, folds, step, count, cal.judge_hits)))
+            # the paper's coordinate axes, always (cheap, and what users look for first)
+            for axis in _dedupe_axes(main + [eye[i] for i in range(3)])[len(axes):]:
+                for fam in spatial_families(axis, kinds=("rotation", "rotoreflection")):
+                    results.append((fam, sweep_family(fam, folds, step, count, cal.judge_hits)))
     timings["sweep"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -113,8 +135,7 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, spli
     # where single grid angles stayed undecided: its checked turns, each accepted, decide.
     # "Almost": each of thousands of angles is rejected by chance at rate ALPHA.
     loose = [(fam, dataclasses.replace(res, accepted=torch.ones_like(res.accepted))
-              if fam is not None and fam.kind == "rotation" and not bool(res.accepted.all())
-              and float((~(res.accepted | res.undecided)).double().mean()) <= _FULL_REJECTED
+              if fam is not None and fam.kind == "rotation" and not bool(res.accepted.all()) and _nearly_full(res)
               else res) for fam, res in results]
     reps, conts = representatives(loose, max_gap=2)
     mats = torch.stack([m for m, _, _ in reps]) if reps else torch.zeros(0, d, d, dtype=torch.float64)
@@ -126,16 +147,12 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, spli
     def refine_one(m):
         return refine(m.to(pts.device), f0.reference.double(), sub, f0.radius.double())
 
-    judged = remembering(lambda m: _bounds(cal.judge(m.to(pts.device))))
-
-    def test(m):  # the lower bound: accepted iff >= cal.threshold
-        return judged(m)[:, 1] if m.shape[0] else torch.zeros(0, dtype=torch.float64)
     atol = min(0.05, max(1e-3, 2 * cal.median_radius / max(r_rms, 1e-12)))
     cont = None
     if conts:
         cont = conts[0][1] if d == 2 else _refine_axis(conts[0][1], cal, step)
     bounds = None if cal.z == 0 else (lambda m: judged(m)[:, 1:] if m.shape[0] else torch.zeros(0, 2))
-    group = _spherical(conts, test, cal.threshold) if d == 3 else None
+    group = spherical if spherical is not None else (_spherical(conts, test, cal.threshold) if d == 3 else None)
     if group is None:
         group = assemble_group(d, mats, confs, cont, test, cal.threshold, atol=atol, slack=slack,
                                refine=refine_one, bounds=bounds)
@@ -162,6 +179,12 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, spli
             e["stderr"] = err if math.isfinite(err) else None  # JSON has no infinity
     return SymmetryReport("calibrated", d, given.shape[0], params, [r for _, r in results],
                           elements, group, timings, point_sample(given, gen), undecided)
+
+
+def _nearly_full(res: FamilyResult) -> bool:
+    """Rejected on at most ``_FULL_REJECTED`` of the circle (each of thousands of angles is
+    rejected by chance at rate ALPHA)."""
+    return float((~(res.accepted | res.undecided)).double().mean()) <= _FULL_REJECTED
 
 
 def _spherical(conts, test, threshold: float) -> Group | None:

@@ -27,8 +27,7 @@ variance ``s_m^2`` at size ``m`` (independent points). With ``s_m ~ m^(-beta)``,
 ``sigma_N^2 = s_{N/2}^2 / 4^beta``.
 
 Snapping: the exact frames near the refined one (axes and mirrors along coordinate axes and
-their diagonals; in 2-D mirror lines at multiples of 15 and 22.5 degrees and of ``pi / 2n``)
-are offered, and the nearest is taken when it lies inside the fit's confidence region at level
+their diagonals; in 2-D mirror lines at multiples of 45 degrees) are offered, and the nearest is taken when it lies inside the fit's confidence region at level
 ``1 - SNAP_LEVEL``, so a true exact frame is refused with probability ``SNAP_LEVEL``. The
 variance comes from a few parts, so the region is Hotelling's: ``|delta|^2 / sigma^2`` against
 ``r F(r, r nu)`` for ``r`` identified directions and ``nu`` degrees of freedom of the parts'
@@ -299,18 +298,17 @@ def _simple_axes(dtype) -> torch.Tensor:
 
 
 def _snap_rotation_2d(elements: torch.Tensor) -> torch.Tensor | None:
+    """The smallest turn putting one of the group's mirror lines on a coordinate axis or a
+    diagonal (multiples of 45 degrees); ``None`` for a group without mirrors (a rotation group
+    of the plane has no frame). Only these frames are offered: every axis-aligned regular
+    polygon has a mirror on one, and each extra exact frame is another place where a generic
+    turn within the fit's error gets snapped."""
     mirrors = elements[torch.linalg.det(elements) < 0]
     if mirrors.shape[0] == 0:
         return None
-    rots = elements.shape[0] - mirrors.shape[0]
-    psi = [describe_matrix(m)["angle"] for m in mirrors]
-    steps = [math.pi / 12, math.pi / (2 * rots), math.pi / 8]
-    best = None
-    for p in psi:
-        for s in steps:
-            t = round(p / s) * s
-            if best is None or abs(t - p) < abs(best):
-                best = t - p
+    step = math.pi / 4
+    turns = [round(p / step) * step - p for p in (describe_matrix(m)["angle"] for m in mirrors)]
+    best = min(turns, key=abs)
     return rotation_2d(torch.tensor([best], dtype=elements.dtype), dtype=elements.dtype)[0]
 
 

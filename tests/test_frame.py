@@ -124,6 +124,28 @@ def test_a_generic_orientation_is_not_snapped(name, n):
         assert true.contains(m, atol=2 * math.radians(0.3))
 
 
+@pytest.mark.parametrize("name,seed", [("square", 4610), ("square", 4611), ("rectangle", 4612), ("triangle", 4613)])
+def test_a_small_turn_is_not_snapped_and_no_turn_is(name, seed):
+    """A 2-D cloud turned 0.5-0.8 degrees off an exact frame (about ten times the fit's error at
+    2000 points) keeps its measured frame; the same cloud unturned comes out exact."""
+    g = torch.Generator().manual_seed(seed)
+    x = demo_points(name, 2000, seed=seed).double()
+    aligned = torchsym.discover(x, seed=3).group
+    # exact: a mirror line on a coordinate axis or diagonal to 1e-6 rad (a triangle's other
+    # elements have irrational entries)
+    mirrors = [describe_matrix(m) for m in aligned.elements if float(torch.linalg.det(m)) < 0]
+    assert any(abs(math.sin(m["angle"] * 4)) < 1e-6 for m in mirrors)
+    off = math.radians(0.5 + 0.3 * float(torch.rand(1, generator=g))) * (1 if seed % 2 else -1)
+    base = math.pi / 4 * int(torch.randint(0, 8, (1,), generator=g))
+    q = rotation_2d(torch.tensor([base + off]), dtype=torch.float64)[0]
+    report = torchsym.discover(x @ q.T, seed=3)
+    assert report.group.name == aligned.name
+    assert not report.params["frame"]["snapped"]
+    true = Group.from_matrices(q @ aligned.elements @ q.T, atol=1e-6)
+    for m in report.group.elements:
+        assert true.contains(m, atol=2 * math.radians(0.3))
+
+
 def test_report_carries_the_errors():
     report = torchsym.discover(demo_points("rectangle", 2000, seed=4600), seed=0)
     mirrors = [e for e in report.elements if e["kind"] == "reflection"]

@@ -20,11 +20,15 @@ and is not snapped.
 
 Standard error: the estimator is an extreme-value statistic, whose rate is not ``N^(-1/2)``
 (``N^(-1)`` on flat faces, slower on curved ones) and whose bootstrap is inconsistent. So the
-error comes from fits on *disjoint parts at two sizes*: the buffer is cut at random into halves
-and into quarters, each part fitted on its own; the spread of the parts of one cut is an honest
-variance ``s_m^2`` at size ``m`` (independent points). With ``s_m ~ m^(-beta)``,
-``s_{N/4}^2 / s_{N/2}^2 = 4^beta`` estimates the rate (clipped to ``beta`` in ``[1/2, 1]``) and
-``sigma_N^2 = s_{N/2}^2 / 4^beta``.
+error comes from fits on *disjoint parts at two sizes*: the buffer is cut at random into ``k1``
+and into ``k2`` parts (quarters and eighths in 2-D, halves and quarters in 3-D), each part
+fitted on its own; the spread of the parts of one cut is a variance ``s_m^2`` at size ``m``.
+With ``s_m ~ m^(-beta)``, ``s_{N/k2}^2 / s_{N/k1}^2 = (k2/k1)^(2 beta)`` estimates the rate
+(clipped to ``beta`` in ``[1/2, 1]``) and ``sigma_N^2 = s_{N/k1}^2 / k1^(2 beta)``. Small parts
+matter: the parts of one buffer share its extremes (a gap at a corner is a gap in each half),
+so their spread misses the error they have in common. On 100 axis-aligned 2000-point squares
+and rectangles the 99th percentile of ``error / sigma_N`` is 3.4-4.5 from quarters and
+eighths, 6.7-10.9 from halves and quarters.
 
 Snapping: the exact frames near the refined one (axes and mirrors along coordinate axes and
 their diagonals; in 2-D mirror lines at multiples of 45 degrees) are offered, and the nearest is taken when it lies inside the fit's confidence region at level
@@ -51,17 +55,19 @@ from ..transforms import describe_matrix, rotation_2d, rotation_3d
 __all__ = ["FrameFit", "f_quantile", "fit_frame", "orient_group", "snap_frame"]
 
 SNAP_LEVEL = 1e-3  # a true exact frame is refused with this probability
-# (parts, partitions): each buffer split this many times into halves and into quarters
-_PARTS = {2: ((2, 5), (4, 2)), 3: ((2, 2), (4, 1))}
+# (parts k, partitions) at two sizes, the first plan the buffer (or its blocks) allows: the
+# buffer cut this many times into k disjoint parts (small parts: see the module docstring).
+# 2-D searches are cheap (12 + 14 degrees of freedom); a 3-D evaluation costs a 3-D hull.
+_PARTS = {2: (((4, 4), (8, 2)), ((2, 8), (4, 4))), 3: (((2, 2), (4, 1)),)}
 
 _MAX_COPIES = {2: 16, 3: 8}  # copies in the union: a 3-D hull's cost grows with them
 _MAX_POLLS = 40
 # radians: the search's last step (a 2-D evaluation is cheap; 3-D ones cost a 3-D hull each,
 # and 2e-5 rad is a small fraction of a 4000-point box's error)
 _TOL = {2: 1e-6, 3: 2e-5}
-# a part's estimate is needed to a fraction of the parts' spread (in 3-D >= 1e-3 rad at 4000
-# points; a floor of 1e-4 rad on it errs towards a larger stated error)
-_PART_TOL = {2: 1e-6, 3: 1e-4}
+# a part's estimate is needed to a fraction of the parts' spread (>= 5e-4 rad in 2-D at 2000
+# points, >= 1e-3 rad in 3-D at 4000; a floor on it errs towards a larger stated error)
+_PART_TOL = {2: 1e-5, 3: 1e-4}
 
 
 def _generators(d: int, dtype, device) -> torch.Tensor:
@@ -257,10 +263,11 @@ def fit_frame(points: torch.Tensor, elements: torch.Tensor, *, generator: torch.
     refined = (rot @ moving @ rot.T).numpy()
     # the spread of estimates on disjoint parts at two sizes: the error and its rate (module doc)
     n = pts.shape[0]
+    n_blocks = None if blocks is None else int(blocks.max()) + 1
+    plan = next((p for p in _PARTS[d] if all(n // k >= 4 * d and (n_blocks is None or n_blocks >= 2 * k)
+                                             for k, _ in p)), ())
     spread, total_dof = {}, 0
-    for k, partitions in _PARTS[d]:
-        if n // k < 4 * d or (blocks is not None and int(blocks.max()) + 1 < 2 * k):
-            break
+    for k, partitions in plan:
         sq, dof = torch.zeros(basis.shape[1], basis.shape[1], dtype=torch.float64), 0
         for _ in range(partitions):
             est = []
@@ -280,12 +287,13 @@ def fit_frame(points: torch.Tensor, elements: torch.Tensor, *, generator: torch.
         cov_r = torch.full((basis.shape[1], basis.shape[1]), float("inf"), dtype=torch.float64)
         beta = float("nan")
     else:
-        ratio = float(torch.trace(spread[4]) / max(float(torch.trace(spread[2])), 1e-300))
-        ratio = min(4.0, max(2.0, ratio))  # 4^beta, beta in [1/2, 1]
-        beta = math.log(ratio, 4)
+        (k1, small), (k2, large) = sorted(spread.items())  # parts of N / k1 and N / k2 points
+        # s_{N/k}^2 ~ k^(2 beta): beta from the two sizes, clipped to [1/2, 1]
+        ratio = float(torch.trace(large) / max(float(torch.trace(small)), 1e-300))
+        beta = min(1.0, max(0.5, math.log(max(ratio, 1e-300)) / (2 * math.log(k2 / k1))))
         # isotropic in the identified directions: a few parts cannot estimate a 3 x 3 covariance
         r = basis.shape[1]
-        cov_r = torch.eye(r, dtype=torch.float64) * float(torch.trace(spread[2])) / (r * ratio)
+        cov_r = torch.eye(r, dtype=torch.float64) * float(torch.trace(small)) / (r * k1 ** (2 * beta))
     cov = basis @ cov_r @ basis.T
     return FrameFit(rot @ els @ rot.T, rot, cov, basis, beta, total_dof if len(spread) == 2 else 0)
 

@@ -18,6 +18,8 @@ name               group  what it is
 ``cube``           Oh     uniformly filled cube ``[-1, 1]^3``
 ``cylinder``       Dinfh  solid cylinder, radius 1, height 1 about z, centred
 ``dome``           Cinfv  upper half-ball (a table blocks z -> -z)
+``ball``           O(3)   uniformly filled unit ball
+``shell``          O(3)   the unit sphere (uniform directions)
 ``propeller``      C4     the pinwheel extruded to ``0 <= z <= 0.5`` and twisted: chiral in 3-D
 =================  =====  ====================================================================
 """
@@ -87,6 +89,12 @@ def _dome(n, g):
     return p[:n]
 
 
+def _ball(n, g, shell=False):
+    p = torch.randn(n, 3, generator=g, dtype=torch.float64)
+    p = p / p.norm(dim=1, keepdim=True)
+    return p if shell else p * torch.rand(n, 1, generator=g, dtype=torch.float64) ** (1 / 3)
+
+
 def _ell(n, g):
     # arms [0, 2] x [0, 0.5] and [0, 0.5] x [0.5, 1.2] (areas 1 and 0.35), moved off the origin
     u = torch.rand(n, 2, generator=g, dtype=torch.float64)
@@ -118,6 +126,8 @@ DEMOS = {
     "cube": (3, lambda n, g: _uniform(g, n, [-1, -1, -1], [1, 1, 1])),
     "cylinder": (3, _cylinder),
     "dome": (3, _dome),
+    "ball": (3, _ball),
+    "shell": (3, lambda n, g: _ball(n, g, shell=True)),
 }
 
 

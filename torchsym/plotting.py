@@ -14,11 +14,11 @@ the Agg backend, so no display is needed.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import torch
+
+from ._io import atomic_write
 
 __all__ = ["plot_report"]
 
@@ -142,15 +142,7 @@ def plot_report(report, path, *, dpi: int = 110) -> Path:
     ax.legend(fontsize=5, loc="lower right")
     ax.set_title(f"confidence ({report.method})", fontsize=9)
     fig.tight_layout()
-    fd, tmp = tempfile.mkstemp(dir=path.parent if str(path.parent) else ".", prefix=".tmp-", suffix=".png")
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=dpi)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png"))
     finally:
         plt.close(fig)
-    return path

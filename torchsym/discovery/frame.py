@@ -293,7 +293,10 @@ def fit_frame(points: torch.Tensor, elements: torch.Tensor, *, generator: torch.
         beta = min(1.0, max(0.5, math.log(max(ratio, 1e-300)) / (2 * math.log(k2 / k1))))
         # isotropic in the identified directions: a few parts cannot estimate a 3 x 3 covariance
         r = basis.shape[1]
-        cov_r = torch.eye(r, dtype=torch.float64) * float(torch.trace(small)) / (r * k1 ** (2 * beta))
+        # no finer than the parts' search resolves: parts that all stop at their start (a thin
+        # band's error is below their tolerance) have no spread, not a zero error
+        var = max(float(torch.trace(small)) / (r * k1 ** (2 * beta)), _PART_TOL[d] ** 2)
+        cov_r = torch.eye(r, dtype=torch.float64) * var
     cov = basis @ cov_r @ basis.T
     return FrameFit(rot @ els @ rot.T, rot, cov, basis, beta, total_dof if len(spread) == 2 else 0)
 

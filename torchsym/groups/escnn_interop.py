@@ -66,6 +66,8 @@ import re
 import numpy as np
 import torch
 
+from torchsym.transforms import vec_perpendicular
+
 __all__ = ["EscnnElementMap", "to_escnn"]
 
 _TOL = 1e-6
@@ -325,8 +327,7 @@ def _same_signature(s: np.ndarray, t: np.ndarray) -> bool:
 
 
 def _perpendicular(a: np.ndarray) -> np.ndarray:
-    p = np.cross(a, np.eye(3)[int(np.argmin(np.abs(a)))])
-    return p / np.linalg.norm(p)
+    return np.array(vec_perpendicular(a.tolist()))
 
 
 def _frame_of(a1: np.ndarray, a2: np.ndarray) -> np.ndarray:

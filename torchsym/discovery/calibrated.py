@@ -135,7 +135,8 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, spli
     # where single grid angles stayed undecided: its checked turns, each accepted, decide.
     # "Almost": each of thousands of angles is rejected by chance at rate ALPHA.
     loose = [(fam, dataclasses.replace(res, accepted=torch.ones_like(res.accepted))
-              if fam is not None and fam.kind == "rotation" and not bool(res.accepted.all()) and _nearly_full(res)
+              if fam is not None and fam.kind == "rotation" and not bool(res.accepted.all())
+              and _nearly_full(res)
               else res) for fam, res in results]
     reps, conts = representatives(loose, max_gap=2)
     mats = torch.stack([m for m, _, _ in reps]) if reps else torch.zeros(0, d, d, dtype=torch.float64)

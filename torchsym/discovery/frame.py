@@ -31,8 +31,10 @@ and rectangles the 99th percentile of ``error / sigma_N`` is 3.4-4.5 from quarte
 eighths, 6.7-10.9 from halves and quarters.
 
 Snapping: the exact frames near the refined one (axes and mirrors along coordinate axes and
-their diagonals; in 2-D mirror lines at multiples of 45 degrees) are offered, and the nearest is taken when it lies inside the fit's confidence region at level
-``1 - SNAP_LEVEL``, so a true exact frame is refused with probability ``SNAP_LEVEL``. The
+their diagonals; in 2-D mirror lines at multiples of 45 degrees) are offered, and the nearest
+is taken when it lies inside the fit's confidence region at level ``1 - SNAP_LEVEL``: a true
+exact frame is refused with probability ``SNAP_LEVEL`` for a Gaussian error, about 1 in 100
+on 2000-point squares and rectangles, whose error has a heavier tail (BENCHMARKS.md). The
 variance comes from a few parts, so the region is Hotelling's: ``|delta|^2 / sigma^2`` against
 ``r F(r, r nu)`` for ``r`` identified directions and ``nu`` degrees of freedom of the parts'
 spread (a Student-t interval in 2-D), not the chi-square one that a known variance would
@@ -54,7 +56,7 @@ from ..transforms import describe_matrix, rotation_2d, rotation_3d
 
 __all__ = ["FrameFit", "f_quantile", "fit_frame", "orient_group", "snap_frame"]
 
-SNAP_LEVEL = 1e-3  # a true exact frame is refused with this probability
+SNAP_LEVEL = 1e-3  # the snap region's level (module docstring: what it refuses in practice)
 # (parts k, partitions) at two sizes, the first plan the buffer (or its blocks) allows: the
 # buffer cut this many times into k disjoint parts (small parts: see the module docstring).
 # 2-D searches are cheap (12 + 14 degrees of freedom); a 3-D evaluation costs a 3-D hull.
@@ -66,7 +68,7 @@ _MAX_POLLS = 40
 # and 2e-5 rad is a small fraction of a 4000-point box's error)
 _TOL = {2: 1e-6, 3: 2e-5}
 # a part's estimate is needed to a fraction of the parts' spread (>= 5e-4 rad in 2-D at 2000
-# points, >= 1e-3 rad in 3-D at 4000; a floor on it errs towards a larger stated error)
+# points, >= 1e-3 rad in 3-D at 4000); it is also the stated error's floor (fit_frame)
 _PART_TOL = {2: 1e-5, 3: 1e-4}
 
 

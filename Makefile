@@ -1,6 +1,7 @@
 # Two commands set everything up on a fresh machine:
 #   make run   - create .venv (if missing), install the pinned versions, run the main job
-#   make test  - the same bootstrap, then the whole test suite
+#   make test  - the same bootstrap, then the whole test suite (the docs site built among it)
+#   make docs  - the documentation site, strict, into site/
 # Neither needs root or a Fortran compiler: escnn's dependency py3nj builds from Fortran source,
 # so where no gfortran is on PATH escnn is installed without it (escnn then computes its
 # Clebsch-Gordan coefficients numerically; every feature of torchsym works the same).
@@ -9,12 +10,12 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-EXTRAS := dev,plot,envs
+EXTRAS := dev,plot,envs,docs
 ESCNN_PY3NJ ?= $(if $(shell command -v gfortran 2>/dev/null),yes,no)
 # escnn's own dependencies but py3nj (escnn 1.0.11's metadata; versions from constraints.txt)
 ESCNN_DEPS := lie_learn pymanopt autograd joblib scipy
 
-.PHONY: run test bench venv clean
+.PHONY: run test bench docs venv clean
 
 $(STAMP): pyproject.toml constraints.txt
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -41,6 +42,10 @@ run: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest -q
+
+# the documentation site in strict mode (a broken link or reference fails): site/
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict
 
 bench: $(STAMP)
 	$(PY) benchmarks/discovery_speed.py

@@ -277,7 +277,7 @@ class EnvSymmetrySpec:
             ``state`` array for CartPole), used by :func:`torchsym.verify`; ``None`` when the
             state has no mirror image (FetchPush's arm).
         origin: ``fn(env) -> (dim,)`` symmetry origin in world coordinates, or ``None`` for 0.
-        default_group: ``fn() -> Group``: the group discovery finds and the dynamics confirm.
+        default_group_fn: ``fn() -> Group``: the group discovery finds and the dynamics confirm.
         flatten: whether the observation is a Dict flattened by ``FlattenObservation``.
         notes: caveats (approximate kinds, modelling choices).
         no_state_reason: why ``state_fields`` is ``None`` (shown by :func:`torchsym.verify`).

@@ -39,8 +39,9 @@ def check_equivariance(
     Args:
         module: maps ``(B, in_rep.size)`` to ``(B, out_rep.size)``.
         group: a finite group.
-        in_rep, out_rep: representations (or ``(block, multiplicity)`` pairs, or lists of those,
-            as for :class:`~torchsym.nn.EquivariantLinear`) of ``group``.
+        in_rep: representation (or ``(block, multiplicity)`` pairs, or a list of those, as for
+            :class:`~torchsym.nn.EquivariantLinear`) of ``group`` on the input.
+        out_rep: the same on the output.
         x: ``(B, in_rep.size)`` inputs; default 64 standard-normal rows (seed 0), on the device
             and in the dtype of the module's first parameter.
         atol: if given, raise ``AssertionError`` when the error exceeds it.

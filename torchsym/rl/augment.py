@@ -124,7 +124,8 @@ def augment_batch(
 
     Args:
         batch: a :class:`~torchsym.rl.replay.Batch` of ``B`` transitions.
-        obs_rep, act_rep: representations of one group on the observation and the action.
+        obs_rep: representation of the group on the observation.
+        act_rep: representation of the same group on the action.
         offset: ``(d_obs,)`` symmetry origin (``None``: zeros).
         generator: a seeded ``torch.Generator`` for the elements.
 

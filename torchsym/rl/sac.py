@@ -129,7 +129,8 @@ class SAC:
         variant: ``"plain"``, ``"equivariant"`` or ``"augment"``.
         obs_rep: representation of the symmetry group on the observation, size ``d_obs``.
         act_rep: representation of the same group on the action, size ``d_act``.
-        low, high: ``(d_act,)`` action bounds.
+        low: ``(d_act,)`` lower action bounds.
+        high: ``(d_act,)`` upper action bounds.
         config: hyper-parameters.
         offset: ``(d_obs,)`` symmetry origin (``None``: zeros).
         seed: seeds the augmentation generator (network init and sampling use torch's global

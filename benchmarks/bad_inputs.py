@@ -23,7 +23,6 @@ import torch
 
 import torchsym
 from torchsym.datasets import demo_points
-from torchsym.groups import Group
 
 
 def _api_cases():

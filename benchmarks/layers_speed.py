@@ -10,7 +10,7 @@ training step (forward, MSE loss, backward, Adam step), parameter counts, and th
 time of an EquivariantLinear with 32 regular channels of Oh in and out (basis cache cleared).
 Then the hidden block alone (32 regular channels in and out, Linear -> ReLU -> Linear) for
 torchsym (``algorithm="auto"``, and ``"dense"`` forced), escnn (``nn.Linear`` on
-``gspaces.no_base_space``, the group from ``Group.to_escnn``, inputs wrapped as a GeometricTensor
+``gspaces.no_base_space``, the group from ``torchsym.groups.to_escnn``, inputs wrapped as a GeometricTensor
 each call, as a user would) and plain torch. Last, the two expansions of a small weight block
 (``"kron"``: one matmul against a Kronecker-expanded basis; ``"dense"``: a matmul and a
 transpose-copy; ``KRON_MAX_BASIS`` and ``KRON_MAX_MACS`` of ``torchsym.nn.linear`` pick), in the same hidden block at the
@@ -30,7 +30,7 @@ import time
 import torch
 from torch import nn
 
-from torchsym.groups import Group
+from torchsym.groups import Group, to_escnn
 from torchsym.groups import representations as reps
 from torchsym.nn import EquivariantLinear, EquivariantMLP, clear_basis_cache
 
@@ -211,7 +211,7 @@ class _EscnnMLP(nn.Module):
         from escnn import gspaces
         from escnn import nn as enn
 
-        G, _ = group.to_escnn()
+        G, _ = to_escnn(group)
         space = gspaces.no_base_space(G)
         self.in_type = enn.FieldType(space, [G.representations[self.IN_IRREP[gname]]])
         assert self.in_type.size == group.dim
@@ -237,7 +237,7 @@ class _EscnnBlock(nn.Module):
         from escnn import gspaces
         from escnn import nn as enn
 
-        G, _ = group.to_escnn()
+        G, _ = to_escnn(group)
         self.ftype = enn.FieldType(gspaces.no_base_space(G), [G.regular_representation] * channels)
         self.net = enn.SequentialModule(enn.Linear(self.ftype, self.ftype), enn.ReLU(self.ftype),
                                         enn.Linear(self.ftype, self.ftype))

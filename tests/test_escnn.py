@@ -1,4 +1,4 @@
-"""Specification of Group.to_escnn() and a cross-check of EquivariantLinear against escnn."""
+"""Specification of to_escnn(Group) and a cross-check of EquivariantLinear against escnn."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from conftest import TILT_3D
 from escnn import gspaces
 from escnn import nn as enn
 
-from torchsym.groups import Group
+from torchsym.groups import Group, to_escnn
 from torchsym.groups import representations as reps
 from torchsym.nn import EquivariantLinear, check_equivariance
 from torchsym.transforms import (
@@ -149,7 +149,7 @@ def _sg_id(name):
 @pytest.mark.parametrize("name", list(PLANAR))
 def test_planar_element_map_is_a_homomorphism(name):
     g = PLANAR[name]
-    G, emap = g.to_escnn()
+    G, emap = to_escnn(g)
     assert G.order() == g.order == len(emap)
     assert G.name == g.name.split("-")[0]
     table = g.cayley_table()
@@ -162,7 +162,7 @@ def test_planar_element_map_is_a_homomorphism(name):
 def test_element_map_is_geometric_and_bijective(name):
     """escnn's defining matrix of map(g) is Q g Q^T for one orthogonal Q, for every g."""
     g = _group(name)
-    G, emap = g.to_escnn()
+    G, emap = to_escnn(g)
     q = emap.frame
     np.testing.assert_allclose(q @ q.T, np.eye(g.dim), atol=1e-12)
     sg_id = _sg_id(name)
@@ -180,7 +180,7 @@ def test_element_map_is_geometric_and_bijective(name):
 @pytest.mark.parametrize("name", ["O-tilted"] + list(AXIAL))
 def test_spatial_element_map_is_a_homomorphism(name):
     g = _group(name)
-    _, emap = g.to_escnn()
+    _, emap = to_escnn(g)
     table = g.cayley_table()
     for i in range(g.order):
         for j in range(g.order):
@@ -189,7 +189,7 @@ def test_spatial_element_map_is_a_homomorphism(name):
 
 def test_element_map_of_matrices_tolerates_noise():
     g = AXIAL["D2h-3d"][0]
-    _, emap = g.to_escnn()
+    _, emap = to_escnn(g)
     noisy = g.elements + 1e-6 * torch.randn(
         g.order, 3, 3, dtype=F64, generator=torch.Generator().manual_seed(0)
     )
@@ -201,7 +201,7 @@ def test_element_map_of_matrices_tolerates_noise():
 @pytest.mark.parametrize("name", ["SO(2)", "O(2)"])
 def test_continuous_groups_map_matrices(name):
     g = Group.so2() if name == "SO(2)" else Group.o2()
-    G, emap = g.to_escnn(maximum_frequency=4)
+    G, emap = to_escnn(g, maximum_frequency=4)
     assert G.name == name and G.continuous
     a, b = rotation_2d([0.3], dtype=F64)[0], rotation_2d([1.1], dtype=F64)[0]
     if name == "O(2)":
@@ -228,7 +228,7 @@ def test_continuous_spatial_groups_map_matrices(name):
     extra, sg_id, escnn_name = CONTINUOUS[name]
     g = Group.continuous(AXIS, extra)
     assert g.name == name
-    G, emap = g.to_escnn(maximum_frequency=2)
+    G, emap = to_escnn(g, maximum_frequency=2)
     assert G.name == escnn_name and G.continuous and emap.subgroup_id == sg_id
     q = emap.frame
     np.testing.assert_allclose(q @ q.T, np.eye(3), atol=1e-12)
@@ -248,7 +248,7 @@ def test_continuous_spatial_groups_map_matrices(name):
 
 def test_regular_representations_are_permutation_conjugate():
     for g in (Group.dihedral(4), AXIAL["D2h-3d"][0]):
-        G, emap = g.to_escnn()
+        G, emap = to_escnn(g)
         position = {e: k for k, e in enumerate(G.elements)}
         p = np.zeros((g.order, g.order))
         for h, e in enumerate(emap):
@@ -282,13 +282,13 @@ def test_unsupported_group_is_a_clear_error(name):
     with pytest.raises(
         NotImplementedError, match=rf"3-D group {name} \(.*supports.*Dnh \(n even\)"
     ):
-        g.to_escnn()
+        to_escnn(g)
 
 
 def test_missing_escnn_names_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "escnn.group", None)  # import escnn.group -> ImportError
     with pytest.raises(ImportError, match=r"pip install 'torchsym\[escnn\]'"):
-        Group.dihedral(4).to_escnn()
+        to_escnn(Group.dihedral(4))
 
 
 # ----------------------------------------------------------------------------- layers
@@ -300,7 +300,7 @@ def test_missing_escnn_names_the_extra(monkeypatch):
 )
 def test_equivariant_linear_matches_escnn_linear(name):
     g = _group(name)
-    G, emap = g.to_escnn()
+    G, emap = to_escnn(g)
     c_in, c_out = 3, 2
     gs = gspaces.no_base_space(G)
     in_type = enn.FieldType(gs, [G.regular_representation] * c_in)

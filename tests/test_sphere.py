@@ -8,7 +8,7 @@ import torch
 
 import torchsym
 from torchsym.datasets import demo_points
-from torchsym.groups import Group
+from torchsym.groups import Group, to_escnn
 from torchsym.transforms import rotation_3d
 
 
@@ -75,7 +75,7 @@ def test_spherical_groups_go_to_escnn():
 
     g = torch.Generator().manual_seed(41)
     for group, proper in ((Group.so3(), True), (Group.o3(), False)):
-        G, element_map = group.to_escnn(2)
+        G, element_map = to_escnn(group, 2)
         assert G.name == group.name
         for _ in range(5):
             m = _random_orthogonal(g, proper)

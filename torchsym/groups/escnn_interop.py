@@ -1,7 +1,7 @@
 """Translate a torchsym :class:`~torchsym.groups.Group` into the matching escnn group.
 
 escnn (optional extra: ``pip install 'torchsym[escnn]'``) is imported only inside
-:func:`to_escnn`. Planar groups:
+:func:`to_escnn` (``to_escnn(group)``; exported by :mod:`torchsym.groups`). Planar groups:
 
 =====================  ==============================================
 torchsym (``name``)    escnn
@@ -66,12 +66,13 @@ import re
 import numpy as np
 import torch
 
+from torchsym.groups.group import Group
 from torchsym.transforms import vec_perpendicular
 
 __all__ = ["EscnnElementMap", "to_escnn"]
 
 _TOL = 1e-6
-_IMPORT_ERROR = "escnn is needed for Group.to_escnn(): pip install 'torchsym[escnn]'"
+_IMPORT_ERROR = "escnn is needed for torchsym.groups.to_escnn(): pip install 'torchsym[escnn]'"
 
 
 def _import_escnn():
@@ -503,8 +504,6 @@ def to_escnn(group, maximum_frequency: int = 3):
             ``C3h``, ``S4``, ``D3h``, ``D2d``, ...); the message says why and lists the
             supported groups.
     """
-    from torchsym.groups.group import Group  # noqa: PLC0415 - group.py imports this module lazily
-
     if not isinstance(group, Group):
         raise TypeError(f"group must be a torchsym Group, got {type(group).__name__}")
     mf = maximum_frequency

@@ -32,33 +32,35 @@ Example:
 from __future__ import annotations
 
 import functools
-import itertools
 import json
 import math
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from torchsym._io import atomic_write_text
-from torchsym.groups.naming import continuous_name, element_orders, planar_name, schoenflies_name
-from torchsym.transforms import (
-    describe_matrix,
-    reflection_2d,
-    reflection_3d,
-    rotation_2d,
-    rotation_3d,
-    rotoreflection_3d,
+from torchsym.groups.closure import cayley_table, close, closure_indices, is_group, match
+from torchsym.groups.matrices import (
+    DTYPE,
+    as_axis,
+    as_matrices,
+    check_atol,
+    check_count,
+    check_dim,
+    check_orthogonal,
+    clean,
+    clean_value,
+    orthonormalise,
+    to_tensor,
 )
+from torchsym.groups.naming import continuous_name, element_orders, planar_name, schoenflies_name
+from torchsym.transforms import describe_matrix, reflection_2d, rotation_2d, rotation_3d, vec_perpendicular
 from torchsym.transforms import mat_det as _det
 from torchsym.transforms import vec_cross as _cross
 from torchsym.transforms import vec_dot as _dot
 
 __all__ = ["ContinuousGroupError", "Group"]
 
-_DTYPE = torch.float64
-_MERGE_TOL = 1e-6  # two elements closer than this (Frobenius) are the same element
-_EXACT_TOL = 1e-10  # a closure whose products match its elements this well is exact
 _FORMAT = "torchsym.Group"
 _VERSION = 1
 _TYPE_ORDER = ((1, 1), (1, -1), (-1, 1), (-1, -1))
@@ -72,372 +74,14 @@ class ContinuousGroupError(ValueError):
     """An operation needs the finite list of elements, but the group is continuous."""
 
 
-# ----------------------------------------------------------------------------- validation
-
-
-def _check_dim(dim, name: str = "dim") -> int:
-    if isinstance(dim, bool) or not isinstance(dim, (int, np.integer)) or int(dim) not in (2, 3):
-        raise ValueError(f"{name} must be 2 or 3, got {dim!r}")
-    return int(dim)
-
-
-def _check_count(n, name: str) -> int:
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
-        raise TypeError(f"{name} must be an int, got {type(n).__name__} {n!r}")
-    if n < 1:
-        raise ValueError(f"{name} must be >= 1, got {n}")
-    return int(n)
-
-
-def _check_atol(atol, name: str = "atol") -> float:
-    if (
-        isinstance(atol, bool)
-        or not isinstance(atol, (int, float))
-        or not math.isfinite(atol)
-        or atol <= 0
-    ):
-        raise ValueError(f"{name} must be a finite number > 0, got {atol!r}")
-    return float(atol)
-
-
-def _to_tensor(x, name: str) -> torch.Tensor:
-    if isinstance(x, torch.Tensor):
-        t = x.detach().cpu()
-        if t.is_complex() or t.dtype == torch.bool:
-            raise ValueError(f"{name} must hold real numbers, got dtype {t.dtype}")
-        return t.to(_DTYPE)
-    if isinstance(x, (list, tuple)) and x and all(isinstance(v, torch.Tensor) for v in x):
-        try:
-            return torch.stack([_to_tensor(v, name) for v in x])
-        except RuntimeError as exc:
-            raise ValueError(f"{name} must be a (K, d, d) array of numbers: {exc}") from None
-    try:
-        a = np.asarray(x)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{name} must be a (K, d, d) array of numbers: {exc}") from None
-    if a.dtype.kind not in "iuf":
-        raise ValueError(f"{name} must hold real numbers, got dtype {a.dtype}")
-    return torch.from_numpy(a.astype(np.float64))
-
-
-def _as_matrices(mats, name: str, dim: int | None = None) -> torch.Tensor:
-    """Validate ``mats`` as ``(K, d, d)`` (or one ``(d, d)``) real finite matrices, d in {2, 3}."""
-    if isinstance(mats, (list, tuple)) and len(mats) == 0:
-        if dim is None:
-            raise ValueError(f"{name} is empty: pass dim=2 or dim=3 to say which space")
-        return torch.zeros(0, dim, dim, dtype=_DTYPE)
-    t = _to_tensor(mats, name)
-    if t.dim() == 2:
-        t = t.unsqueeze(0)
-    if t.dim() != 3 or t.shape[1] != t.shape[2] or t.shape[1] not in (2, 3):
-        raise ValueError(
-            f"{name} must have shape (K, d, d) with d in {{2, 3}}, got {tuple(t.shape)}"
-        )
-    if dim is not None and t.shape[1] != dim:
-        raise ValueError(
-            f"{name} must hold {dim}x{dim} matrices (dim={dim}), got shape {tuple(t.shape)}"
-        )
-    bad = ~torch.isfinite(t).flatten(1).all(1)
-    if bool(bad.any()):
-        raise ValueError(f"{name}[{int(torch.nonzero(bad)[0])}] has non-finite entries")
-    return t
-
-
-def _check_orthogonal(m: torch.Tensor, name: str, atol: float) -> float:
-    """Raise unless every matrix is orthogonal within ``atol``; the largest defect found."""
-    if m.shape[0] == 0:
-        return 0.0
-    eye = torch.eye(m.shape[-1], dtype=m.dtype)
-    err = (m.transpose(1, 2) @ m - eye).abs().amax((1, 2))
-    bad = torch.nonzero(err > atol).flatten()
-    if bad.numel():
-        i = int(bad[0])
-        raise ValueError(
-            f"{name}[{i}] is not orthogonal: max |M^T M - I| = {float(err[i]):.3g} > atol={atol:g}"
-        )
-    return float(err.max())
-
-
-def _orthonormalise(m: torch.Tensor) -> torch.Tensor:
-    """Nearest orthogonal matrices (polar factor), ``(K, d, d) -> (K, d, d)``."""
-    if m.shape[0] == 0:
-        return m
-    u, _, vh = torch.linalg.svd(m)
-    return u @ vh
-
-
-def _clean(m: torch.Tensor) -> torch.Tensor:
-    """Round entries within 1e-12 of 0, +-1/2, +-1 to those values (cosmetic, keeps exactness)."""
-    r = torch.round(m * 2) / 2  # the nearest multiple of 1/2: one of those values where |m| <= 1
-    return torch.where(((m - r).abs() < 1e-12) & (r.abs() <= 1), r, m)
-
-
-def _clean_value(x: float) -> float:
-    """:func:`_clean` of one plain float (a few matrices: a tenth of the tensor version's cost)."""
-    r = round(x * 2) / 2
-    return r if abs(x - r) < 1e-12 and abs(r) <= 1 else x
-
-
-# ----------------------------------------------------------------------------- snapping
-
-
-def _snap_angle(theta: float, atol: float, max_order: int) -> tuple[float, bool]:
-    """Nearest ``2 pi k / n`` with the smallest ``n <= max_order`` within ``atol``."""
-    two_pi = 2 * math.pi
-    theta %= two_pi
-    for n in range(1, max_order + 1):
-        cand = two_pi * round(theta * n / two_pi) / n
-        if abs(theta - cand) <= atol:
-            return cand % two_pi, True
-    return theta, False
-
-
-def _build_candidate_axes() -> torch.Tensor:
-    """Unit axes worth snapping to, both signs: entries in {0, +-1}, icosahedral, in-plane pi/12."""
-    vecs: list[tuple[float, float, float]] = []
-    vecs += [v for v in itertools.product((-1.0, 0.0, 1.0), repeat=3) if any(v)]
-    phi = (1 + 5**0.5) / 2
-    for base in ((0.0, 1.0, phi), (0.0, 1.0, phi * phi), (1.0, phi, phi * phi)):
-        for perm in itertools.permutations(base):
-            for signs in itertools.product((-1.0, 1.0), repeat=3):
-                vecs.append(tuple(s * c for s, c in zip(signs, perm)))
-    for i, j in ((0, 1), (1, 2), (0, 2)):
-        for k in range(24):
-            v = [0.0, 0.0, 0.0]
-            v[i], v[j] = math.cos(math.pi * k / 12), math.sin(math.pi * k / 12)
-            vecs.append(tuple(v))
-    t = torch.tensor(vecs, dtype=_DTYPE)
-    t = t / t.norm(dim=1, keepdim=True)
-    return torch.unique(torch.round(t, decimals=12), dim=0)
-
-
-_CANDIDATE_AXES = _build_candidate_axes()
-
-
-def _snap_axis(axis: torch.Tensor, atol: float) -> tuple[torch.Tensor, bool]:
-    best = int(torch.argmax(_CANDIDATE_AXES @ axis))
-    cand = _CANDIDATE_AXES[best]
-    if float((cand - axis).abs().max()) <= atol:
-        return cand.clone(), True
-    return axis, False
-
-
-def _snap_matrix(
-    m: torch.Tensor, atol: float, max_order: int, snap_axes: bool
-) -> tuple[torch.Tensor, dict]:
-    """Rebuild one orthogonal matrix from its snapped (kind, axis, angle)."""
-    d = m.shape[-1]
-    info = describe_matrix(m, atol=1e-12)
-    kind = info["kind"]
-    out = {"kind": kind, "angle": None, "angle_snapped": True, "axis_snapped": False}
-    eye = torch.eye(d, dtype=_DTYPE)
-    if kind == "identity":
-        return eye, out
-    if d == 2:
-        if kind == "rotation":
-            a, ok = _snap_angle(info["angle"], atol, max_order)
-            out.update(angle=info["angle"], angle_snapped=ok)
-            return rotation_2d([a], dtype=_DTYPE)[0], out
-        two_psi, _ = _snap_angle(2 * info["angle"], atol, max_order)
-        return reflection_2d([two_psi / 2], dtype=_DTYPE)[0], out
-    if kind == "inversion":
-        return -eye, out
-    axis = torch.tensor(info["axis"], dtype=_DTYPE)
-    if snap_axes:
-        axis, out["axis_snapped"] = _snap_axis(axis, atol)
-    if kind == "reflection":
-        return reflection_3d(axis)[0], out
-    a, ok = _snap_angle(info["angle"], atol, max_order)
-    out.update(angle=info["angle"], angle_snapped=ok)
-    if kind == "rotation":
-        return rotation_3d(axis, [a])[0], out
-    if a == 0.0:
-        return reflection_3d(axis)[0], out
-    if abs(a - math.pi) < 1e-15:
-        return -eye, out
-    return rotoreflection_3d(axis, [a])[0], out
-
-
-# ----------------------------------------------------------------------------- closure
-
-
-def _match(queries: torch.Tensor, elements: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """Nearest element for each query: ``(index (Q,), max-abs distance (Q,))``."""
-    q = queries.reshape(queries.shape[0], -1)
-    e = elements.reshape(elements.shape[0], -1)
-    e_sq = (e * e).sum(1)
-    idx = torch.empty(q.shape[0], dtype=torch.long)
-    step = max(1, 4_000_000 // max(1, e.shape[0]))
-    for s in range(0, q.shape[0], step):
-        qs = q[s : s + step]
-        d2 = (qs * qs).sum(1, keepdim=True) + e_sq[None] - 2 * qs @ e.T
-        idx[s : s + step] = torch.argmin(d2, dim=1)
-    dist = (
-        (queries - elements[idx]).abs().amax((1, 2)) if q.shape[0] else torch.zeros(0, dtype=_DTYPE)
-    )
-    return idx, dist
-
-
-def _new_elements(cand: torch.Tensor, known: torch.Tensor) -> torch.Tensor:
-    """The candidates not within _MERGE_TOL of ``known`` nor of an earlier candidate."""
-    if cand.shape[0] == 0:
-        return cand
-    _, dist = _match(cand, known)
-    cand = cand[dist > _MERGE_TOL]
-    if cand.shape[0] <= 1:
-        return cand
-    flat = cand.reshape(cand.shape[0], -1)
-    close = torch.cdist(flat, flat) <= _MERGE_TOL
-    earlier = torch.tril(close, diagonal=-1).any(1)
-    return cand[~earlier]
-
-
-def _generate(gens: torch.Tensor, dim: int, max_size: int) -> tuple[torch.Tensor, bool]:
-    """Closure of ``gens`` under products (identity first, then the generators in order).
-
-    Returns ``(elements, complete)``; ``complete`` is False when more than ``max_size``
-    elements were found (the partial closure is returned).
-    """
-    elements = torch.eye(dim, dtype=_DTYPE)[None]
-    frontier = _new_elements(gens, elements)
-    gens = torch.cat([elements, frontier]) if frontier.shape[0] else elements
-    chunk = 2048
-    while frontier.shape[0]:
-        elements = torch.cat([elements, frontier])
-        if elements.shape[0] > max_size:
-            return elements, False
-        products = (frontier[:, None] @ gens[None]).reshape(-1, dim, dim)
-        fresh = []
-        for s in range(0, products.shape[0], chunk):
-            known = torch.cat([elements, *fresh]) if fresh else elements
-            new = _new_elements(products[s : s + chunk], known)
-            if new.shape[0]:
-                fresh.append(new)
-            if elements.shape[0] + sum(f.shape[0] for f in fresh) > max_size:
-                return torch.cat([elements, *fresh]), False
-        frontier = torch.cat(fresh) if fresh else products[:0]
-    return elements, True
-
-
-def _keys(mats: torch.Tensor) -> list[bytes]:
-    """Hashable keys of group elements: entries on a 1e-7 grid. A product whose entry lies at a
-    cell's edge can miss its element's key; :func:`_is_group` then matches it by distance."""
-    grid = torch.round(mats * 1e7).to(torch.int64)
-    return [bytes(m.numpy().tobytes()) for m in grid.reshape(mats.shape[0], -1)]
-
-
-def _is_group(elements: torch.Tensor) -> bool:
-    """Whether the distinct ``elements`` (identity first) are closed under products, in
-    ``O(K log K)`` products instead of the ``K^2`` of a full table.
-
-    Generators are picked greedily, each an element the ones before do not reach; the set is a
-    group iff left-multiplying it by every generator stays in it (then the generated group lies
-    in the set) and the walk from the identity by the generators reaches every element (the set
-    lies in the generated group). Each generator at least doubles the reached subgroup, so there
-    are at most ``log2 K`` of them.
-    """
-    keys = _keys(elements)
-    index = {k: i for i, k in enumerate(keys)}
-    if len(index) != len(keys):
-        return False  # duplicates
-    k = elements.shape[0]
-    reached = torch.zeros(k, dtype=torch.bool)
-    reached[0] = True
-    gens: list[int] = []
-    for i in range(k):
-        if reached[i]:
-            continue
-        gens.append(i)
-        frontier = reached.nonzero().flatten()
-        while frontier.numel():  # close the reached set under the generators so far
-            prod = (elements[gens][:, None] @ elements[frontier][None]).reshape(-1, *elements.shape[1:])
-            hit = [index.get(key) for key in _keys(prod)]
-            miss = [i for i, h in enumerate(hit) if h is None]
-            if miss:  # off the grid by rounding (an entry at a cell's edge), or outside the set
-                idx, dist = _match(prod[miss], elements)
-                if float(dist.max()) > 1e-6:
-                    return False  # a product outside the set
-                for i, j in zip(miss, idx.tolist()):
-                    hit[i] = j
-            new = torch.tensor(sorted(set(hit)), dtype=torch.long)
-            new = new[~reached[new]]
-            reached[new] = True
-            frontier = new
-    return bool(reached.all())
-
-
-def _closure_residual(elements: torch.Tensor, gens: torch.Tensor) -> float:
-    """Largest distance from a product ``element @ generator`` to the nearest element."""
-    if gens.shape[0] == 0:
-        return 0.0
-    d = elements.shape[-1]
-    _, dist = _match((elements[:, None] @ gens[None]).reshape(-1, d, d), elements)
-    return float(dist.max())
-
-
-def _closure_message(
-    infos, partial: torch.Tensor, atol: float, max_order: int, max_size: int
-) -> str:
-    head = f"the closure of mats did not terminate: it exceeded max_size={max_size} elements"
-    tail = f"is not 2*pi*k/n for any n <= max_order={max_order} within atol={atol:g}"
-    for i, info in enumerate(infos):
-        if info["angle"] is not None and not info["angle_snapped"]:
-            return f"{head}; mats[{i}] is a {info['kind']} by {info['angle']:.6f} rad, which {tail}"
-    for g in partial:
-        info = describe_matrix(g)
-        irrational = (
-            info["kind"] in ("rotation", "rotoreflection")
-            and not _snap_angle(info["angle"], atol, max_order)[1]
-        )
-        if irrational:
-            where = (
-                "" if info["axis"] is None else f" about axis {[round(x, 6) for x in info['axis']]}"
-            )
-            return (
-                f"{head}; a product of mats is a {info['kind']} by {info['angle']:.6f} rad{where}, "
-                f"which {tail} (the axes or mirrors of mats are not at commensurate angles)"
-            )
-    return (
-        f"{head}; every angle is within atol of some 2*pi*k/n, so the axes or mirrors of mats are "
-        f"slightly inconsistent (noisy matrices in a generic orientation: only axes near "
-        f"coordinate, diagonal or icosahedral directions are snapped); align them, reduce the "
-        f"noise, or raise max_size if the group really is that large"
-    )
-
-
-def _cayley(elements: torch.Tensor) -> torch.Tensor:
-    n, d = elements.shape[0], elements.shape[-1]
-    table = torch.empty(n, n, dtype=torch.long)
-    rows = max(1, 2_000_000 // (n * n))
-    for s in range(0, n, rows):
-        prods = (elements[s : s + rows, None] @ elements[None]).reshape(-1, d, d)
-        idx, dist = _match(prods, elements)
-        if bool((dist > 1e-6).any()):
-            raise RuntimeError("group elements are not closed under products (internal error)")
-        table[s : s + rows] = idx.reshape(-1, n)
-    return table
-
-
-def _closure_indices(table: torch.Tensor, gens: list[int]) -> torch.Tensor:
-    member = torch.zeros(table.shape[0], dtype=torch.bool)
-    member[0] = True
-    frontier = torch.tensor([0])
-    g = torch.tensor(gens)
-    while frontier.numel():
-        nxt = torch.unique(table[frontier][:, g].flatten())
-        nxt = nxt[~member[nxt]]
-        member[nxt] = True
-        frontier = nxt
-    return member
+# ----------------------------------------------------------------------------- continuous groups
 
 
 def _frame(u: torch.Tensor) -> torch.Tensor:
-    """A unit vector perpendicular to ``u``: the least-aligned coordinate axis, projected (x for z)."""
+    """A unit vector perpendicular to ``u``: its least-aligned coordinate axis projected onto the
+    plane normal to ``u`` (x for z), the reference axis of a 3-D dihedral group."""
     uu = u.tolist()
-    i = min(range(3), key=lambda j: abs(uu[j]))  # the first least-aligned one, as argmin
-    v = [float(j == i) - uu[i] * x for j, x in enumerate(uu)]
-    norm = math.sqrt(_dot(v, v))
-    return torch.tensor([x / norm for x in v], dtype=_DTYPE)
+    return torch.tensor(_cross(vec_perpendicular(uu), uu), dtype=DTYPE)
 
 
 def _in_continuous(m: list, reps: list, axis: list | None, atol: float) -> bool:
@@ -463,32 +107,21 @@ def _in_continuous(m: list, reps: list, axis: list | None, atol: float) -> bool:
 def _turns(dim: int, axis: tuple | None, n: int) -> torch.Tensor:
     """The rotations by ``2 pi k / n``, ``k < n``, about ``axis`` (3-D; any in 2-D), built once
     per (axis, n) (read-only: callers derive new tensors from it)."""
-    angles = torch.arange(n, dtype=_DTYPE) * (2 * math.pi / n)
+    angles = torch.arange(n, dtype=DTYPE) * (2 * math.pi / n)
     if dim == 2:
-        return rotation_2d(angles, dtype=_DTYPE)
-    return rotation_3d(torch.tensor(axis, dtype=_DTYPE), angles)
+        return rotation_2d(angles, dtype=DTYPE)
+    return rotation_3d(torch.tensor(axis, dtype=DTYPE), angles)
 
 
-def _as_axis(axis, name: str = "axis") -> torch.Tensor:
-    if axis is None:
-        return torch.tensor([0.0, 0.0, 1.0], dtype=_DTYPE)
-    v = _to_tensor(axis, name).reshape(-1).tolist()  # plain floats: three numbers
-    norm = math.sqrt(_dot(v, v)) if len(v) == 3 and all(math.isfinite(x) for x in v) else 0.0
-    if not norm >= 1e-12:
-        raise ValueError(f"{name} must be a non-zero finite 3-vector, got {axis!r}")
-    return torch.tensor([x / norm for x in v], dtype=_DTYPE)
-
-
-@functools.lru_cache(maxsize=8)
 def _polyhedral_elements(n: int, full: bool) -> torch.Tensor:
     if n >= 60:
         g = Group.icosahedral(full=full)
     elif n >= 24:
         g = Group.octahedral(full=full)
     else:  # T: the half-turn about z and the third of a turn about (1, 1, 1); Th adds -I
-        z = rotation_3d(torch.tensor([0.0, 0.0, 1.0], dtype=_DTYPE), [math.pi])
-        diag = rotation_3d(torch.tensor([1.0, 1.0, 1.0], dtype=_DTYPE), [2 * math.pi / 3])
-        g = Group.from_matrices(torch.cat([z, diag] + ([-torch.eye(3, dtype=_DTYPE)[None]] if full else [])))
+        z = rotation_3d(torch.tensor([0.0, 0.0, 1.0], dtype=DTYPE), [math.pi])
+        diag = rotation_3d(torch.tensor([1.0, 1.0, 1.0], dtype=DTYPE), [2 * math.pi / 3])
+        g = Group.from_matrices(torch.cat([z, diag] + ([-torch.eye(3, dtype=DTYPE)[None]] if full else [])))
     return g._elements
 
 
@@ -527,7 +160,7 @@ class Group:
     def _finite(cls, elements: torch.Tensor) -> Group:
         g = object.__new__(cls)
         g._dim = int(elements.shape[-1])
-        g._elements = _clean(elements.to(_DTYPE))
+        g._elements = clean(elements.to(DTYPE))
         g._axis = None
         g._types = None
         g._reps = None
@@ -544,7 +177,7 @@ class Group:
         g._axis = None
         g._types = None
         g._sphere = "O(3)" if full else "SO(3)"
-        eye = torch.eye(3, dtype=_DTYPE)
+        eye = torch.eye(3, dtype=DTYPE)
         g._reps = torch.stack([eye, -eye]) if full else eye[None]
         g._cache = {}
         return g
@@ -577,7 +210,7 @@ class Group:
                 n = _cross(axis.tolist(), ref) if t == (-1, 1) else axis.tolist()
                 norm2 = _dot(n, n)
                 reps.append([[e - 2 * a * b / norm2 for b, e in zip(n, row)] for a, row in zip(n, eye)])
-        g._reps = torch.tensor([[[_clean_value(x) for x in row] for row in rep] for rep in reps], dtype=_DTYPE)
+        g._reps = torch.tensor([[[clean_value(x) for x in row] for row in rep] for rep in reps], dtype=DTYPE)
         g._cache = {}
         return g
 
@@ -617,53 +250,31 @@ class Group:
             A finite group whose elements are the identity, then the distinct snapped inputs in
             their order, then the other products.
         """
-        atol = _check_atol(atol)
-        max_order = _check_count(max_order, "max_order")
-        max_size = _check_count(max_size, "max_size")
+        atol = check_atol(atol)
+        max_order = check_count(max_order, "max_order")
+        max_size = check_count(max_size, "max_size")
         if dim is not None:
-            dim = _check_dim(dim)
-        m = _as_matrices(mats, "mats", dim)
-        d = m.shape[-1]
-        _check_orthogonal(m, "mats", atol)
-        m = _orthonormalise(m)
-        infos: list[dict] = []
-        partial = torch.eye(d, dtype=_DTYPE)[None]
-        best: tuple[float, torch.Tensor] | None = None
-        for snap_axes in (True, False) if d == 3 else (False,):
-            snapped = [_snap_matrix(x, atol, max_order, snap_axes) for x in m]
-            infos = [info for _, info in snapped]
-            gens = _clean(torch.stack([x for x, _ in snapped])) if snapped else m
-            partial, complete = _generate(gens, d, max_size)
-            if complete:
-                # Snapping only some of the axes of a group in a generic orientation closes
-                # within the merge tolerance but not exactly: then retry with the axes as given.
-                residual = _closure_residual(partial, gens)
-                if best is None or residual < best[0]:
-                    best = (residual, partial)
-                if residual <= _EXACT_TOL:
-                    break
-            if not any(info["axis_snapped"] for info in infos):
-                break
-        if best is not None:
-            return cls._finite(best[1])
-        raise ValueError(_closure_message(infos, partial, atol, max_order, max_size))
+            dim = check_dim(dim)
+        m = as_matrices(mats, "mats", dim)
+        check_orthogonal(m, "mats", atol)
+        return cls._finite(close(orthonormalise(m), atol, max_order, max_size))
 
     @classmethod
     def trivial(cls, dim: int) -> Group:
         """The group ``{I}`` in dimension ``dim``."""
-        dim = _check_dim(dim)
-        return cls._finite(torch.eye(dim, dtype=_DTYPE)[None])
+        dim = check_dim(dim)
+        return cls._finite(torch.eye(dim, dtype=DTYPE)[None])
 
     @classmethod
     def cyclic(cls, n: int, dim: int = 2, axis=None) -> Group:
         """``Cn``: the rotations by :math:`2\\pi k/n`, about ``axis`` in 3-D (default z)."""
-        n, dim = _check_count(n, "n"), _check_dim(dim)
-        angles = torch.arange(n, dtype=_DTYPE) * (2 * math.pi / n)
+        n, dim = check_count(n, "n"), check_dim(dim)
+        angles = torch.arange(n, dtype=DTYPE) * (2 * math.pi / n)
         if dim == 2:
             if axis is not None:
                 raise ValueError(f"axis is only used in 3-D, got axis={axis!r} with dim=2")
-            return cls._finite(rotation_2d(angles, dtype=_DTYPE))
-        return cls._finite(rotation_3d(_as_axis(axis), angles))
+            return cls._finite(rotation_2d(angles, dtype=DTYPE))
+        return cls._finite(rotation_3d(as_axis(axis), angles))
 
     @classmethod
     def dihedral(cls, n: int, dim: int = 2, axis=None) -> Group:
@@ -674,24 +285,24 @@ class Group:
         (default z), then the half-turns about the perpendicular axes at angles :math:`\\pi k/n`
         from a reference axis (x for the z axis).
         """
-        n, dim = _check_count(n, "n"), _check_dim(dim)
-        k = torch.arange(n, dtype=_DTYPE)
+        n, dim = check_count(n, "n"), check_dim(dim)
+        k = torch.arange(n, dtype=DTYPE)
         if dim == 2:
             if axis is not None:
                 raise ValueError(f"axis is only used in 3-D, got axis={axis!r} with dim=2")
             return cls._finite(
                 torch.cat(
                     [
-                        rotation_2d(2 * math.pi * k / n, dtype=_DTYPE),
-                        reflection_2d(math.pi * k / n, dtype=_DTYPE),
+                        rotation_2d(2 * math.pi * k / n, dtype=DTYPE),
+                        reflection_2d(math.pi * k / n, dtype=DTYPE),
                     ]
                 )
             )
-        u = _as_axis(axis)
+        u = as_axis(axis)
         rots = rotation_3d(u, 2 * math.pi * k / n)
         flips = rotation_3d(u, math.pi * k / n) @ _frame(u)
         return cls._finite(
-            torch.cat([rots, rotation_3d(flips, torch.full((n,), math.pi, dtype=_DTYPE))])
+            torch.cat([rots, rotation_3d(flips, torch.full((n,), math.pi, dtype=DTYPE))])
         )
 
     @classmethod
@@ -700,9 +311,9 @@ class Group:
 
         Generated by the quarter turn about z, the third of a turn about (1, 1, 1) and (for Oh) -I.
         """
-        z = rotation_3d(torch.tensor([0.0, 0.0, 1.0], dtype=_DTYPE), [math.pi / 2])
-        diag = rotation_3d(torch.tensor([1.0, 1.0, 1.0], dtype=_DTYPE), [2 * math.pi / 3])
-        gens = [z, diag] + ([-torch.eye(3, dtype=_DTYPE)[None]] if full else [])
+        z = rotation_3d(torch.tensor([0.0, 0.0, 1.0], dtype=DTYPE), [math.pi / 2])
+        diag = rotation_3d(torch.tensor([1.0, 1.0, 1.0], dtype=DTYPE), [2 * math.pi / 3])
+        gens = [z, diag] + ([-torch.eye(3, dtype=DTYPE)[None]] if full else [])
         return cls.from_matrices(torch.cat(gens))
 
     @classmethod
@@ -735,9 +346,9 @@ class Group:
         (0, +-1, +-phi)), and (for Ih) -I.
         """
         phi = (1 + 5**0.5) / 2
-        half = rotation_3d(torch.tensor([0.0, 0.0, 1.0], dtype=_DTYPE), [math.pi])
-        fifth = rotation_3d(torch.tensor([0.0, 1.0, phi], dtype=_DTYPE), [2 * math.pi / 5])
-        gens = [half, fifth] + ([-torch.eye(3, dtype=_DTYPE)[None]] if full else [])
+        half = rotation_3d(torch.tensor([0.0, 0.0, 1.0], dtype=DTYPE), [math.pi])
+        fifth = rotation_3d(torch.tensor([0.0, 1.0, phi], dtype=DTYPE), [2 * math.pi / 5])
+        gens = [half, fifth] + ([-torch.eye(3, dtype=DTYPE)[None]] if full else [])
         return cls.from_matrices(torch.cat(gens), max_order=5, max_size=200)
 
     @classmethod
@@ -754,11 +365,11 @@ class Group:
             dim: 2 or 3.
             atol: tolerance of the orthogonality and axis checks.
         """
-        dim, atol = _check_dim(dim), _check_atol(atol)
-        u = _as_axis(axis) if dim == 3 else None
-        ext = _as_matrices([] if extra is None else extra, "extra", dim)
-        if _check_orthogonal(ext, "extra", atol) > 1e-12:  # (orthogonal to rounding: no polar factor)
-            ext = _orthonormalise(ext)
+        dim, atol = check_dim(dim), check_atol(atol)
+        u = as_axis(axis) if dim == 3 else None
+        ext = as_matrices([] if extra is None else extra, "extra", dim)
+        if check_orthogonal(ext, "extra", atol) > 1e-12:  # (orthogonal to rounding: no polar factor)
+            ext = orthonormalise(ext)
         # plain floats from here: a few 3 x 3 products per element cost less than tensor calls
         uu = None if u is None else u.tolist()
         types = {(1, 1)}
@@ -863,7 +474,7 @@ class Group:
         """``(|G|, |G|)`` long: ``table[i, j]`` is the index of ``elements[i] @ elements[j]``."""
         elements = self._require_finite("cayley_table()")
         if "table" not in self._cache:
-            self._cache["table"] = _cayley(elements)
+            self._cache["table"] = cayley_table(elements)
         return self._cache["table"].clone()
 
     @property
@@ -871,7 +482,7 @@ class Group:
         """``(|G|,)`` long: index of the inverse of each element."""
         elements = self._require_finite("inverses")
         if "inverses" not in self._cache:
-            idx, _ = _match(elements.transpose(1, 2), elements)
+            idx, _ = match(elements.transpose(1, 2), elements)
             self._cache["inverses"] = idx
         return self._cache["inverses"].clone()
 
@@ -905,7 +516,7 @@ class Group:
                     break
                 if not member[c]:
                     gens.append(c)
-                    member = _closure_indices(table, gens)
+                    member = closure_indices(table, gens)
             self._cache["generators"] = self._elements[torch.tensor(gens, dtype=torch.long)]
         return self._cache["generators"].clone()
 
@@ -914,21 +525,21 @@ class Group:
         """``(m, d, d)`` skew generators of the continuous part (``m = 0`` for finite groups)."""
         d = self._dim
         if self.is_finite:
-            return torch.zeros(0, d, d, dtype=_DTYPE)
+            return torch.zeros(0, d, d, dtype=DTYPE)
         if d == 2:
-            return torch.tensor([[[0.0, -1.0], [1.0, 0.0]]], dtype=_DTYPE)
+            return torch.tensor([[[0.0, -1.0], [1.0, 0.0]]], dtype=DTYPE)
         if self._sphere is not None:  # rotations about x, y and z
-            basis = torch.zeros(3, 3, 3, dtype=_DTYPE)
+            basis = torch.zeros(3, 3, 3, dtype=DTYPE)
             for i, (a, b) in enumerate(((1, 2), (2, 0), (0, 1))):
                 basis[i, b, a], basis[i, a, b] = 1.0, -1.0
             return basis
         u = self._axis
-        k = torch.zeros(3, 3, dtype=_DTYPE)
+        k = torch.zeros(3, 3, dtype=DTYPE)
         k[0, 1], k[0, 2], k[1, 2] = -u[2], u[1], -u[0]
         return (k - k.T)[None]
 
     def _as_query(self, matrix, name: str = "matrix") -> torch.Tensor:
-        m = _to_tensor(matrix, name)
+        m = to_tensor(matrix, name)
         if m.shape != (self._dim, self._dim):
             raise ValueError(
                 f"{name} must have shape ({self._dim}, {self._dim}), got {tuple(m.shape)}"
@@ -939,10 +550,10 @@ class Group:
 
     def contains(self, matrix, atol: float = 1e-4) -> bool:
         """Whether ``matrix`` is an element, up to ``atol`` (max absolute entry difference)."""
-        atol = _check_atol(atol)
+        atol = check_atol(atol)
         m = self._as_query(matrix)
         if not self.is_finite:  # one small matrix: plain floats cost a tenth of a dozen tensor ops
-            return _in_continuous(m.to(_DTYPE).tolist(), self._reps_rows(), self._axis_row(), atol)
+            return _in_continuous(m.to(DTYPE).tolist(), self._reps_rows(), self._axis_row(), atol)
         return bool(self._contains_all(m[None], atol)[0])
 
     def _reps_rows(self) -> list:
@@ -955,10 +566,10 @@ class Group:
 
     def _contains_all(self, matrices: torch.Tensor, atol: float) -> torch.Tensor:
         """:meth:`contains` for a ``(K, d, d)`` batch at once, ``(K,)`` bool (internal: no checks)."""
-        m = matrices.to(_DTYPE)
+        m = matrices.to(DTYPE)
         if self.is_finite:
-            return _match(m, self._elements)[1] <= atol
-        eye = torch.eye(self._dim, dtype=_DTYPE)
+            return match(m, self._elements)[1] <= atol
+        eye = torch.eye(self._dim, dtype=DTYPE)
         ok = (m.transpose(1, 2) @ m - eye).abs().amax((1, 2)) <= atol
         found = torch.zeros(m.shape[0], dtype=torch.bool)
         for h in self._reps:
@@ -971,10 +582,10 @@ class Group:
 
     def index_of(self, matrix, atol: float = 1e-4) -> int:
         """Index of ``matrix`` in :attr:`elements`; ``ValueError`` if it is not an element."""
-        atol = _check_atol(atol)
+        atol = check_atol(atol)
         elements = self._require_finite("index_of()")
         m = self._as_query(matrix)
-        idx, dist = _match(m[None], elements)
+        idx, dist = match(m[None], elements)
         if float(dist[0]) > atol:
             raise ValueError(
                 f"matrix is not an element of {self.name}: nearest element {int(idx[0])} differs by "
@@ -994,7 +605,7 @@ class Group:
         largest of the polyhedral groups with at most ``max(n, 12)`` rotations: ``T``/``Th`` (12),
         ``O``/``Oh`` (24), ``I``/``Ih`` (60) in their standard orientations. A finite group returns
         itself."""
-        n = _check_count(n, "n")
+        n = check_count(n, "n")
         if self.is_finite:
             return self
         if self._sphere is not None:
@@ -1043,7 +654,7 @@ class Group:
         if other.is_finite:
             if self.order > other.order or other.order % self.order:
                 return False
-            _, dist = _match(self._elements, other._elements)
+            _, dist = match(self._elements, other._elements)
             return bool((dist <= 1e-6).all())
         return all(other.contains(g, atol=1e-6) for g in self._elements)
 
@@ -1065,7 +676,7 @@ class Group:
             return self._types == other._types and self._same_axis(other)
         if self.order != other.order:
             return False
-        _, dist = _match(self._elements, other._elements)
+        _, dist = match(self._elements, other._elements)
         return bool((dist <= 1e-6).all())
 
     def __hash__(self) -> int:
@@ -1109,7 +720,7 @@ class Group:
             raise ValueError(
                 f"unsupported group data version {data.get('version')!r} (expected {_VERSION})"
             )
-        dim = _check_dim(data.get("dim"), "dim")
+        dim = check_dim(data.get("dim"), "dim")
         finite = data.get("finite")
         if not isinstance(finite, bool):
             raise ValueError(f"'finite' must be true or false, got {finite!r}")  # noqa: TRY004
@@ -1117,17 +728,17 @@ class Group:
             if "elements" not in data:
                 raise ValueError("group data has finite=true but no 'elements'")
             try:
-                elements = _as_matrices(data["elements"], "elements", dim)
+                elements = as_matrices(data["elements"], "elements", dim)
             except TypeError as exc:
                 raise ValueError(str(exc)) from None
             if elements.shape[0] == 0:
                 raise ValueError("elements is empty: a group has at least the identity")
-            _check_orthogonal(elements, "elements", 1e-6)
-            if float((elements[0] - torch.eye(dim, dtype=_DTYPE)).abs().max()) > 1e-6:
+            check_orthogonal(elements, "elements", 1e-6)
+            if float((elements[0] - torch.eye(dim, dtype=DTYPE)).abs().max()) > 1e-6:
                 raise ValueError("elements[0] must be the identity")
             if elements.shape[0] > _MAX_LOAD_ORDER:
                 raise ValueError(f"elements: {elements.shape[0]} matrices, more than {_MAX_LOAD_ORDER}")
-            if not _is_group(elements):
+            if not is_group(elements):
                 raise ValueError(
                     f"elements do not form a group: {elements.shape[0]} matrices, duplicates or "
                     f"products outside the set"
@@ -1142,7 +753,7 @@ class Group:
         axis = data.get("axis")
         if dim == 3 and axis is None:
             raise ValueError("group data of a 3-D continuous group has no 'axis'")
-        reps = _as_matrices(data["representatives"], "representatives", dim)
+        reps = as_matrices(data["representatives"], "representatives", dim)
         return cls.continuous(axis, extra=reps, dim=dim, atol=1e-6)
 
     def save(self, path) -> None:
@@ -1165,20 +776,3 @@ class Group:
             return cls.from_dict(data)
         except (ValueError, TypeError) as exc:
             raise ValueError(f"{path} is not a valid group file: {exc}") from None
-
-    # --------------------------------------------------------------- interop
-
-    def to_escnn(self, maximum_frequency: int = 3):
-        """``(escnn_group, element_map)``: the matching escnn group and the map of elements.
-
-        2-D ``Cn``, ``Dn``, ``SO(2)``, ``O(2)``; 3-D ``C1``, ``Ci``, ``Cs``, ``Cn``, ``Cnv``,
-        ``Cnh`` (n even), ``S2n`` (n odd), ``Dn``, ``Dnh`` (n even), ``Dnd`` (n odd), ``O``,
-        ``Oh``, ``I``, ``Ih`` and the continuous ``Cinf``, ``Cinfv``, ``Cinfh``, ``Dinf``,
-        ``Dinfh`` (what escnn's O(3) subgroups can express; others raise NotImplementedError);
-        ``element_map[i]`` is the escnn element of ``elements[i]`` and ``element_map(matrix)``
-        that of any element. Needs the optional extra: ``pip install 'torchsym[escnn]'``.
-        See :func:`torchsym.groups.escnn_interop.to_escnn`.
-        """
-        from torchsym.groups.escnn_interop import to_escnn  # noqa: PLC0415 - escnn is optional
-
-        return to_escnn(self, maximum_frequency)

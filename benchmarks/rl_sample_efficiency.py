@@ -116,13 +116,14 @@ def run_one(out: str, env_id: str, variant: str, seed: int, task: dict) -> dict:
     agent, extra = AGENTS[variant]
     if extra.get("width") == "matched":  # the plain agent at the matched widths
         from torchsym.rl import DEFAULTS
-        from torchsym.rl.networks import hidden_widths
+        from torchsym.models import hidden_widths
 
         extra = {"hidden": hidden_widths(DEFAULTS[env_id]["hidden"], group.order, "matched")}
     if extra.get("frame") == "generic":
-        from torchsym.envs.specs import get_spec
+        from torchsym.envs import get_spec
+        from torchsym.models import frame_for
 
-        extra = {"frame": get_spec(env_id).frame_for(group, generic=True)}
+        extra = {"frame": frame_for(get_spec(env_id), group, generic=True)}
     r = train(env_id, agent, steps=task["budget"], seed=seed, out=folder, group=group,
               eval_every=task["eval_every"], eval_episodes=task["eval_episodes"], progress=False, **extra)
     result = {

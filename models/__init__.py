@@ -1,4 +1,4 @@
-"""Reference RL networks built from torchsym, importable as ``torchsym.models``.
+"""Every RL network of torchsym, importable as ``torchsym.models``: equivariant, canonical and plain.
 
 * ``networks.py``: :class:`EquivariantQNetwork` (discrete actions, permuted Q-values),
   :class:`EquivariantCritic` (invariant Q(s, a)), :class:`EquivariantActor` (equivariant mean,
@@ -6,12 +6,21 @@
 * ``canonical.py``: :class:`CanonicalQNetwork`, :class:`CanonicalCritic`, :class:`CanonicalActor`:
   any plain network made equivariant by a frame (:mod:`torchsym.nn.canonical`), continuous
   groups included.
+* ``plain.py``: :class:`PlainActor`, :class:`PlainCritic`, :func:`mlp`: the baselines'
+  unconstrained networks, with the same arguments and shapes.
+* ``widths.py``: the hidden widths of each variant (:func:`hidden_widths`, :func:`variant_widths`).
+* ``frames.py``: :func:`frame_for`, the frame of a group on an environment's observation, from
+  its spec.
 
 This folder is mapped to the package ``torchsym.models`` in ``pyproject.toml``.
 """
 
 from torchsym.models.canonical import CanonicalActor, CanonicalCritic, CanonicalQNetwork
+from torchsym.models.frames import frame_for
 from torchsym.models.networks import EquivariantActor, EquivariantCritic, EquivariantQNetwork
+from torchsym.models.plain import PlainActor, PlainCritic, mlp
+from torchsym.models.widths import WIDTHS, check_width_rule, hidden_widths, variant_widths
 
-__all__ = ["CanonicalActor", "CanonicalCritic", "CanonicalQNetwork", "EquivariantActor", "EquivariantCritic",
-           "EquivariantQNetwork"]
+__all__ = ["WIDTHS", "CanonicalActor", "CanonicalCritic", "CanonicalQNetwork", "EquivariantActor",
+           "EquivariantCritic", "EquivariantQNetwork", "PlainActor", "PlainCritic", "check_width_rule", "frame_for",
+           "hidden_widths", "mlp", "variant_widths"]

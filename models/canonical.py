@@ -14,10 +14,11 @@ continuous rotations of :class:`~torchsym.nn.canonical.PlanarFrame`.
 
 Example:
     >>> import torch
-    >>> from torchsym.envs.specs import get_spec
+    >>> from torchsym.envs import get_spec
+    >>> from torchsym.models import frame_for
     >>> from torchsym.groups import Group
     >>> spec = get_spec("Reacher-v5")
-    >>> frame = spec.frame_for(Group.o2())
+    >>> frame = frame_for(spec, Group.o2())
     >>> inner = torch.nn.Sequential(torch.nn.Linear(12, 32), torch.nn.ReLU(), torch.nn.Linear(32, 1))
     >>> critic = CanonicalCritic(frame, lambda z, a: inner(torch.cat([z, a], -1)))
     >>> critic(torch.randn(5, 10), torch.randn(5, 2)).shape

@@ -10,10 +10,9 @@ import torch
 
 from torchsym.envs.specs import EnvSymmetrySpec, Field, get_spec, scalar, vector
 from torchsym.groups import Group
-from torchsym.models import CanonicalActor, CanonicalCritic, CanonicalQNetwork
+from torchsym.models import CanonicalActor, CanonicalCritic, CanonicalQNetwork, PlainActor, PlainCritic, frame_for, mlp
 from torchsym.nn.canonical import FiniteFrame, PlanarFrame, rotation_harmonics
 from torchsym.rl import DQN, SAC, DQNConfig, SACConfig, train
-from torchsym.rl.networks import PlainActor, PlainCritic, mlp
 from torchsym.transforms import rotation_2d
 
 ATOL = 2e-5
@@ -53,7 +52,7 @@ def test_rotation_harmonics_reproduce_the_representation_and_refuse_higher_frequ
 def test_planar_frame_is_invariant_under_every_element_and_aligns_the_reference(name):
     spec = get_spec("Reacher-v5")
     group = Group.o2() if name == "O(2)" else Group.so2()
-    frame = spec.frame_for(group)
+    frame = frame_for(spec, group)
     assert isinstance(frame, PlanarFrame) and frame.mirror == (name == "O(2)")
     s = reacher_obs(64)
     z, act = frame.canonical(s)
@@ -75,7 +74,7 @@ def test_generic_planar_frame_is_invariant_and_aligns_its_own_reference(name):
     """The task-agnostic frame (a random equivariant reference map, a random odd handedness)."""
     spec = get_spec("Reacher-v5")
     group = Group.o2() if name == "O(2)" else Group.so2()
-    frame = spec.frame_for(group, generic=True)
+    frame = frame_for(spec, group, generic=True)
     assert frame.reference is None and frame.reference_map.shape == (2, 10)
     assert frame.mirror == (name == "O(2)")
     s = reacher_obs(64, seed=2)
@@ -91,7 +90,7 @@ def test_generic_planar_frame_is_invariant_and_aligns_its_own_reference(name):
         torch.testing.assert_close(z2, z, atol=ATOL, rtol=0)
         torch.testing.assert_close(act2 @ rho_a.float(), act, atol=ATOL, rtol=0)
     # not the spec's frame: another canonical pose
-    assert float((z - spec.frame_for(group).canonical(s).z).abs().max()) > 0.1
+    assert float((z - frame_for(spec, group).canonical(s).z).abs().max()) > 0.1
 
 
 def test_planar_frames_reject_bad_reference_maps_and_handedness_vectors():
@@ -119,7 +118,7 @@ def test_planar_frames_reject_bad_reference_maps_and_handedness_vectors():
 def test_finite_frames_of_d8_d1_and_a_permutation():
     spec = get_spec("Reacher-v5")
     group = Group.o2().discretize(8)
-    frame = spec.frame_for(group)
+    frame = frame_for(spec, group)
     assert isinstance(frame, FiniteFrame)
     obs_rep, act_rep = spec.representations(group)
     s = reacher_obs(64, seed=1)
@@ -129,7 +128,7 @@ def test_finite_frames_of_d8_d1_and_a_permutation():
         torch.testing.assert_close(z2, z, atol=ATOL, rtol=0)
         torch.testing.assert_close(act2 @ act_rep.matrices[i].float(), act, atol=ATOL, rtol=0)
     cart = get_spec("CartPole-v1")
-    frame = cart.frame_for(cart.default_group())
+    frame = frame_for(cart, cart.default_group())
     s = torch.randn(32, 4)
     z, index = frame.canonical(s)
     assert bool((z[:, 2] >= 0).all())  # the pole angle made non-negative
@@ -140,7 +139,7 @@ def test_finite_frames_of_d8_d1_and_a_permutation():
 def test_canonical_networks_are_equivariant_for_continuous_rotations_and_mirrors():
     torch.manual_seed(0)
     spec = get_spec("Reacher-v5")
-    frame = spec.frame_for(Group.o2())
+    frame = frame_for(spec, Group.o2())
     actor = CanonicalActor(frame, PlainActor(10, 2, (32, 32)))
     critic = CanonicalCritic(frame, PlainCritic(10, 2, (32, 32)))
     s, a = reacher_obs(40, seed=2).float(), torch.rand(40, 2) * 2 - 1
@@ -166,7 +165,7 @@ def test_canonical_q_network_permutes_cartpoles_actions():
     spec = get_spec("CartPole-v1")
     group = spec.default_group()
     obs_rep, act_rep = spec.representations(group)
-    net = CanonicalQNetwork(spec.frame_for(group), mlp(4, 2, (16,)))
+    net = CanonicalQNetwork(frame_for(spec, group), mlp(4, 2, (16,)))
     s = torch.randn(50, 4)
     q = net(s)
     mirrored = net(s @ obs_rep.matrices[1].float().T)
@@ -197,22 +196,22 @@ def test_frames_reject_bad_input():
     with pytest.raises(ValueError, match="direction"):
         FiniteFrame(torch.eye(3)[None], act_matrices=torch.eye(2)[None], direction=torch.zeros(3))
     with pytest.raises(ValueError, match="obs must have 10 features"):
-        CanonicalCritic(spec.frame_for(Group.o2()), PlainCritic(10, 2, (8,)))(torch.zeros(3, 9), torch.zeros(3, 2))
+        CanonicalCritic(frame_for(spec, Group.o2()), PlainCritic(10, 2, (8,)))(torch.zeros(3, 9), torch.zeros(3, 2))
     with pytest.raises(ValueError, match="discrete"):
-        CanonicalQNetwork(spec.frame_for(Group.o2()), mlp(10, 2, (8,)))
+        CanonicalQNetwork(frame_for(spec, Group.o2()), mlp(10, 2, (8,)))
     with pytest.raises(TypeError, match="Frame"):
         CanonicalActor("frame", PlainActor(10, 2, (8,)))
 
 
 def test_spec_frames_reject_what_they_cannot_build():
     with pytest.raises(ValueError, match="Discrete actions"):
-        get_spec("CartPole-v1").frame_for(Group.o2())
+        frame_for(get_spec("CartPole-v1"), Group.o2())
     with pytest.raises(ValueError, match="continuous 3-D"):
-        get_spec("FetchPush-v4").frame_for(Group.continuous(axis=[0, 0, 1]))
+        frame_for(get_spec("FetchPush-v4"), Group.continuous(axis=[0, 0, 1]))
     with pytest.raises(ValueError, match="'pole angle' must be a vector"):
-        get_spec("InvertedPendulum-v5").frame_for(Group.so2())
+        frame_for(get_spec("InvertedPendulum-v5"), Group.so2())
     with pytest.raises(TypeError, match="group"):
-        get_spec("Reacher-v5").frame_for("O(2)")
+        frame_for(get_spec("Reacher-v5"), "O(2)")
     with pytest.raises(ValueError, match="frame field 'nope'"):
         EnvSymmetrySpec("X-v0", 2, (Field("p", (0, 1), vector()), Field("c", (2,), scalar())), 3,
                         act_size=1, act_fields=(Field("a", (0,), scalar()),), frame=("nope",))
@@ -230,11 +229,11 @@ def test_agents_need_a_frame_only_for_the_canonical_variant():
     with pytest.raises(ValueError, match="needs frame="):
         SAC("canonical", obs_rep, act_rep, low, high, SACConfig(hidden=(16,)))
     with pytest.raises(ValueError, match="frame is for variant='canonical'"):
-        SAC("plain", obs_rep, act_rep, low, high, SACConfig(hidden=(16,)), frame=spec.frame_for(group))
+        SAC("plain", obs_rep, act_rep, low, high, SACConfig(hidden=(16,)), frame=frame_for(spec, group))
     cart = get_spec("CartPole-v1")
     c_obs, c_act = cart.representations(cart.default_group())
     with pytest.raises(ValueError, match="acts on 10 observation features"):
-        DQN("canonical", c_obs, c_act, DQNConfig(hidden=(16,)), frame=spec.frame_for(group))
+        DQN("canonical", c_obs, c_act, DQNConfig(hidden=(16,)), frame=frame_for(spec, group))
 
 
 def test_a_canonical_reacher_run_on_o2_reproduces_from_its_seed():
@@ -265,7 +264,7 @@ def test_a_planar_mirror_must_act_diagonally():
 def test_canonical_networks_on_cuda_match_cpu():
     torch.manual_seed(0)
     spec = get_spec("Reacher-v5")
-    actor = CanonicalActor(spec.frame_for(Group.o2()), PlainActor(10, 2, (32, 32)))
+    actor = CanonicalActor(frame_for(spec, Group.o2()), PlainActor(10, 2, (32, 32)))
     s = reacher_obs(16, seed=4).float()
     mean, log_std = actor(s)
     gpu = actor.cuda()
@@ -279,14 +278,14 @@ def test_canonical_sac_and_dqn_act_equivariantly():
     obs_rep, act_rep = spec.representations(spec.default_group())
     torch.manual_seed(0)
     agent = SAC("canonical", obs_rep, act_rep, -np.ones(2), np.ones(2), SACConfig(hidden=(32, 32)),
-                frame=spec.frame_for(Group.o2()))
+                frame=frame_for(spec, Group.o2()))
     s = reacher_obs(16, seed=5).float()
     for g in o2_elements(seed=6, n=3):
         rho, rho_a = spec.element_matrix(g).float(), spec.element_matrix(g, "action").numpy()
         np.testing.assert_allclose(agent.greedy((s @ rho.T).numpy()), agent.greedy(s.numpy()) @ rho_a.T, atol=ATOL)
     cart = get_spec("CartPole-v1")
     c_obs, c_act = cart.representations(cart.default_group())
-    dqn = DQN("canonical", c_obs, c_act, DQNConfig(hidden=(16,)), frame=cart.frame_for(cart.default_group()))
+    dqn = DQN("canonical", c_obs, c_act, DQNConfig(hidden=(16,)), frame=frame_for(cart, cart.default_group()))
     for obs in torch.randn(10, 4):
         assert dqn.greedy((-obs).numpy()) == 1 - dqn.greedy(obs.numpy())  # the mirror swaps left, right
 
@@ -301,8 +300,8 @@ def test_the_canonical_agent_defaults_to_the_specs_frame_group():
 def test_a_generic_frame_direction_ignores_the_spec_field_and_stays_equivariant():
     spec = get_spec("CartPole-v1")
     group = spec.default_group()
-    generic = spec.frame_for(group, generic=True)
-    assert not torch.equal(generic.scores, spec.frame_for(group).scores)
+    generic = frame_for(spec, group, generic=True)
+    assert not torch.equal(generic.scores, frame_for(spec, group).scores)
     obs_rep = spec.representations(group)[0]
     s = torch.randn(64, 4)
     torch.testing.assert_close(generic.canonical(s @ obs_rep.matrices[1].float().T).z, generic.canonical(s).z)

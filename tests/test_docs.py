@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # the packages users import from; each name in their __all__ is public
 PUBLIC = ["torchsym", "torchsym.discovery", "torchsym.groups", "torchsym.groups.representations",
           "torchsym.nn", "torchsym.nn.canonical", "torchsym.models", "torchsym.envs", "torchsym.rl",
-          "torchsym.rl.networks", "torchsym.datasets", "torchsym.transforms", "torchsym.plotting"]
+          "torchsym.rl.variants", "torchsym.envs.specs", "torchsym.datasets", "torchsym.transforms", "torchsym.plotting"]
 
 
 def _public_names():
@@ -44,7 +44,7 @@ def test_every_public_package_is_on_an_api_page():
     shown = set(re.findall(r"^::: (\S+)", text, flags=re.M))
     missing = [p for p in PUBLIC if p not in shown and p != "torchsym.models"]
     assert not missing, missing
-    assert {"models.networks", "models.canonical"} <= shown
+    assert {f"models.{m.stem}" for m in (ROOT / "models").glob("[!_]*.py")} <= shown
 
 
 @pytest.fixture(scope="module")

@@ -33,7 +33,7 @@ from torchsym.rl import (
     steps_to_threshold,
     train,
 )
-from torchsym.rl.networks import hidden_widths
+from torchsym.models import hidden_widths
 from torchsym.rl.sac import squashed_sample
 
 ATOL = 1e-5

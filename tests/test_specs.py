@@ -20,6 +20,7 @@ import torchsym  # noqa: E402
 from torchsym import Group  # noqa: E402
 from torchsym.envs import make_env  # noqa: E402
 from torchsym.envs import specs as specs_module  # noqa: E402
+from torchsym.envs.specs import catalogue  # noqa: E402
 from torchsym.envs.specs import (  # noqa: E402
     EnvSymmetrySpec,
     angle,
@@ -43,10 +44,10 @@ MIRROR_Y = Group.from_matrices(torch.tensor([[[1.0, 0.0], [0.0, -1.0]]], dtype=F
 
 @pytest.fixture
 def registry_guard():
-    saved = dict(specs_module._REGISTRY)
+    saved = dict(catalogue._REGISTRY)
     yield
-    specs_module._REGISTRY.clear()
-    specs_module._REGISTRY.update(saved)
+    catalogue._REGISTRY.clear()
+    catalogue._REGISTRY.update(saved)
 
 
 # --- kinds ---------------------------------------------------------------------------------------

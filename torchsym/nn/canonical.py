@@ -20,7 +20,7 @@ Unlike weight sharing this works for a continuous group as well as for a finite 
   for a fixed generic :math:`w` (D1: the sign of one odd component).
 
 Frames take plain matrices (how the group acts on the input and on the actions), so they know
-nothing of environments; :func:`torchsym.envs.specs.EnvSymmetrySpec.frame_for` builds one from an
+nothing of environments; :func:`torchsym.models.frame_for` builds one from an
 environment's spec.
 """
 

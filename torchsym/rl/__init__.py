@@ -2,16 +2,18 @@
 
 ``train("InvertedPendulum-v5", "equivariant", steps=20_000)`` trains SAC with equivariant actor
 and critics for the group of the environment's spec and returns its learning curve. Each agent
-comes in three variants with the same hyper-parameters: ``plain`` networks, ``equivariant``
-networks (:mod:`torchsym.models`), and ``augment`` (plain networks, replay batches mapped by random
-group elements).
+comes in four variants with the same hyper-parameters: ``plain`` networks, ``equivariant``
+networks (weight sharing), ``augment`` (plain networks, replay batches mapped by random group
+elements) and ``canonical`` (plain networks on observations canonicalised by a frame); the
+networks are those of :mod:`torchsym.models`.
 
 * ``replay.py``: :class:`ReplayBuffer` (preallocated tensors, seeded uniform sampling),
   :class:`Batch`.
 * ``rollout.py``: :class:`EnvLoop` (one environment into the buffer, resets at episode ends),
   :func:`evaluate`.
 * ``augment.py``: :func:`augment_batch`, :class:`Augmenter`.
-* ``networks.py``: the plain baseline networks and the shared width rule.
+* ``variants.py``: the agent variants (:data:`VARIANTS`) and their networks' input (every
+  network, the plain baselines included, lives in :mod:`torchsym.models`).
 * ``sac.py``: :class:`SAC`, :class:`SACConfig`; ``dqn.py``: :class:`DQN`, :class:`DQNConfig`.
 * ``log.py``: the flushed CSV log (:class:`CsvLog`, :func:`read_log`), :func:`steps_to_threshold`,
   :func:`area_under_curve`.
@@ -24,7 +26,7 @@ environment (``pip install 'torchsym[envs]'``).
 from torchsym.rl.augment import Augmenter, augment_batch
 from torchsym.rl.dqn import DQN, DQNConfig
 from torchsym.rl.log import COLUMNS, CsvLog, area_under_curve, read_log, steps_to_threshold
-from torchsym.rl.networks import VARIANTS
+from torchsym.rl.variants import VARIANTS
 from torchsym.rl.replay import Batch, ReplayBuffer
 from torchsym.rl.rollout import EnvLoop, evaluate
 from torchsym.rl.sac import SAC, SACConfig

@@ -27,17 +27,10 @@ import torch.nn.functional as F
 from torch import nn
 
 from torchsym.groups.representations import Representation
-from torchsym.models import CanonicalQNetwork, EquivariantQNetwork
+from torchsym.models import CanonicalQNetwork, EquivariantQNetwork, mlp, variant_widths
 from torchsym.nn.canonical import Frame
 from torchsym.rl.augment import Augmenter
-from torchsym.rl.networks import (
-    VARIANTS,
-    check_frame,
-    mlp,
-    network_inputs,
-    split_rows,
-    variant_widths,
-)
+from torchsym.rl.variants import VARIANTS, check_frame, network_inputs, split_rows
 from torchsym.rl.replay import Batch
 
 __all__ = ["DQN", "DQNConfig"]
@@ -91,7 +84,7 @@ class DQN:
         seed: seeds the exploration and augmentation generators (network init uses torch's
             global generator: seed it before).
         frame: the ``canonical`` variant's :class:`~torchsym.nn.canonical.Frame` on centred
-            observations, with permuted actions (``EnvSymmetrySpec.frame_for``).
+            observations, with permuted actions (:func:`torchsym.models.frame_for`).
 
     Methods take numpy observations ``(d_obs,)`` and give integer actions.
     """

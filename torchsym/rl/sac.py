@@ -39,18 +39,18 @@ import torch.nn.functional as F
 from torch import nn
 
 from torchsym.groups.representations import Representation
-from torchsym.models import CanonicalActor, CanonicalCritic, EquivariantActor, EquivariantCritic
-from torchsym.nn.canonical import Frame
-from torchsym.rl.augment import Augmenter
-from torchsym.rl.networks import (
-    VARIANTS,
+from torchsym.models import (
+    CanonicalActor,
+    CanonicalCritic,
+    EquivariantActor,
+    EquivariantCritic,
     PlainActor,
     PlainCritic,
-    check_frame,
-    network_inputs,
-    split_rows,
     variant_widths,
 )
+from torchsym.nn.canonical import Frame
+from torchsym.rl.augment import Augmenter
+from torchsym.rl.variants import VARIANTS, check_frame, network_inputs, split_rows
 from torchsym.rl.replay import Batch
 
 __all__ = ["SAC", "SACConfig", "squashed_sample"]
@@ -136,7 +136,7 @@ class SAC:
         seed: seeds the augmentation generator (network init and sampling use torch's global
             generator: seed it before).
         frame: the ``canonical`` variant's :class:`~torchsym.nn.canonical.Frame` on centred
-            observations (``EnvSymmetrySpec.frame_for``); other variants take none.
+            observations (:func:`torchsym.models.frame_for`); other variants take none.
 
     Methods take numpy observations ``(d_obs,)`` and give numpy actions ``(d_act,)``.
     """

@@ -28,9 +28,10 @@ import numpy as np
 import torch
 
 from torchsym.groups.group import Group
+from torchsym.models import check_width_rule, frame_for
 from torchsym.rl.dqn import DQN, DQNConfig
 from torchsym.rl.log import CsvLog, area_under_curve, steps_to_threshold
-from torchsym.rl.networks import VARIANTS, check_width_rule
+from torchsym.rl.variants import VARIANTS
 from torchsym.rl.replay import ReplayBuffer
 from torchsym.rl.rollout import EnvLoop, evaluate
 from torchsym.rl.sac import SAC, SACConfig
@@ -229,7 +230,7 @@ def train(
             raise ``ValueError`` if the dynamics contradict an element; an approximate
             element gives a ``UserWarning``. Skipped for envs whose state cannot be set.
         frame: the ``canonical`` agent's :class:`~torchsym.nn.canonical.Frame` (default
-            ``spec.frame_for(group)``).
+            ``frame_for(spec, group)``).
         **hparams: fields of :class:`~torchsym.rl.SACConfig` (Box actions) or
             :class:`~torchsym.rl.DQNConfig` (discrete actions).
 
@@ -260,7 +261,7 @@ def train(
     if frame is not None and agent != "canonical":
         raise ValueError(f"frame is for agent='canonical', got it with agent={agent!r}")
     if agent == "canonical" and frame is None:
-        frame = spec.frame_for(group)
+        frame = frame_for(spec, group)
     if not isinstance(check_dynamics, bool):
         raise ValueError(f"check_dynamics must be a bool, got {check_dynamics!r}")
     if check_dynamics and agent != "plain" and spec.state_fields is not None:

@@ -11,7 +11,7 @@ widths times ``sqrt(|G|)``, about plain's parameter count (at equal widths an eq
 has ``1/|G|`` of plain's coefficients). A control, ``plain-wide`` (run only when named in
 ``--variants``), is the plain agent at those widths: it tells a gain of the symmetry from a gain
 of the width. ``canonical`` is the plain agent on canonical observations (a frame of the group,
-:mod:`torchsym.nn.canonical`): its group is the continuous one where discovery finds one and the
+:mod:`torchsym.nn.frames`): its group is the continuous one where discovery finds one and the
 dynamics confirm its discretisation (Reacher: O(2); ``groups/<env>.frame.json``). Measured per run:
 
 * steps until the evaluation return (mean over the evaluation episodes, deterministic policy)

@@ -1,4 +1,4 @@
-"""Specification of canonicalising frames (torchsym.nn.canonical) and the canonical networks."""
+"""Specification of canonicalising frames (torchsym.nn.frames) and the canonical networks."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import torch
 from torchsym.envs.specs import EnvSymmetrySpec, Field, get_spec, scalar, vector
 from torchsym.groups import Group
 from torchsym.models import CanonicalActor, CanonicalCritic, CanonicalQNetwork, PlainActor, PlainCritic, frame_for, mlp
-from torchsym.nn.canonical import FiniteFrame, PlanarFrame, rotation_harmonics
+from torchsym.nn.frames import FiniteFrame, PlanarFrame, rotation_harmonics
 from torchsym.rl import DQN, SAC, DQNConfig, SACConfig, train
 from torchsym.transforms import rotation_2d
 

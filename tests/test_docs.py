@@ -14,7 +14,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 # the packages users import from; each name in their __all__ is public
 PUBLIC = ["torchsym", "torchsym.discovery", "torchsym.groups", "torchsym.groups.representations",
-          "torchsym.nn", "torchsym.nn.canonical", "torchsym.models", "torchsym.envs", "torchsym.rl",
+          "torchsym.nn", "torchsym.nn.frames", "torchsym.models", "torchsym.envs", "torchsym.rl",
           "torchsym.rl.variants", "torchsym.envs.specs", "torchsym.datasets", "torchsym.transforms", "torchsym.plotting"]
 
 

@@ -8,7 +8,7 @@
 * ``linear.py``: :class:`EquivariantLinear`, exportable to ``nn.Linear``.
 * ``mlp.py``: :class:`EquivariantMLP`, regular-representation hidden channels.
 * ``checks.py``: :func:`check_equivariance`, the public test helper.
-* ``canonical.py``: frames (:class:`PlanarFrame` for SO(2) / O(2), :class:`FiniteFrame`):
+* ``frames.py``: canonicalising frames (:class:`PlanarFrame` for SO(2) / O(2), :class:`FiniteFrame`):
   equivariance by canonicalising the input of a plain network instead of sharing weights.
 """
 
@@ -19,7 +19,7 @@ from torchsym.nn.basis import (
     hom_dimension,
     invariant_basis,
 )
-from torchsym.nn.canonical import FiniteFrame, Frame, PlanarFrame
+from torchsym.nn.frames import FiniteFrame, Frame, PlanarFrame
 from torchsym.nn.checks import check_equivariance
 from torchsym.nn.linear import TORCH_INIT_GAIN, EquivariantLinear
 from torchsym.nn.mlp import EquivariantMLP

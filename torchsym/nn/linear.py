@@ -72,7 +72,7 @@ way: tiny blocks (scalars, signs, the regular representation of a 2-element grou
 expansion is a matmul with an inner dimension of 1 or 2 followed by a transpose-copy."""
 
 
-class Field(NamedTuple):
+class Copies(NamedTuple):
     """``mult`` consecutive copies of the block representation ``rep``."""
 
     rep: Representation
@@ -115,7 +115,7 @@ def _split_copies(rep: Representation) -> tuple[Representation, int]:
     return rep, 1
 
 
-def parse_fields(spec, group: Group, name: str) -> list[Field]:
+def parse_fields(spec, group: Group, name: str) -> list[Copies]:
     """Normalise a :data:`RepSpec` to a list of fields, merging consecutive equal blocks."""
     items = [spec] if _is_item(spec) else spec
     if not isinstance(items, (list, tuple)) or len(items) == 0:
@@ -123,7 +123,7 @@ def parse_fields(spec, group: Group, name: str) -> list[Field]:
             f"{name} must be a Representation, a (Representation, multiplicity) pair or a "
             f"non-empty list of those, got {type(spec).__name__}"
         )
-    fields: list[Field] = []
+    fields: list[Copies] = []
     for pos, item in enumerate(items):
         where = name if items is not spec else f"{name}[{pos}]"
         if not _is_item(item):
@@ -143,9 +143,9 @@ def parse_fields(spec, group: Group, name: str) -> list[Field]:
         key = rep_key(block)
         if fields and fields[-1].key == key:
             last = fields.pop()
-            fields.append(Field(last.rep, last.mult + mult * copies, key))
+            fields.append(Copies(last.rep, last.mult + mult * copies, key))
         else:
-            fields.append(Field(block, mult * copies, key))
+            fields.append(Copies(block, mult * copies, key))
     return fields
 
 
@@ -155,7 +155,7 @@ def _is_item(x) -> bool:
     )
 
 
-def describe_fields(fields: list[Field]) -> str:
+def describe_fields(fields: list[Copies]) -> str:
     return " + ".join(f"{f.rep.name}" + (f"x{f.mult}" if f.mult > 1 else "") for f in fields)
 
 

@@ -28,7 +28,7 @@ from torch import nn
 
 from torchsym.groups.representations import Representation
 from torchsym.models import CanonicalQNetwork, EquivariantQNetwork, mlp, variant_widths
-from torchsym.nn.canonical import Frame
+from torchsym.nn.frames import Frame
 from torchsym.rl.augment import Augmenter
 from torchsym.rl.variants import VARIANTS, check_frame, network_inputs, split_rows
 from torchsym.rl.replay import Batch
@@ -83,7 +83,7 @@ class DQN:
         offset: ``(d_obs,)`` symmetry origin (``None``: zeros).
         seed: seeds the exploration and augmentation generators (network init uses torch's
             global generator: seed it before).
-        frame: the ``canonical`` variant's :class:`~torchsym.nn.canonical.Frame` on centred
+        frame: the ``canonical`` variant's :class:`~torchsym.nn.frames.Frame` on centred
             observations, with permuted actions (:func:`torchsym.models.frame_for`).
 
     Methods take numpy observations ``(d_obs,)`` and give integer actions.

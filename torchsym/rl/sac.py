@@ -48,7 +48,7 @@ from torchsym.models import (
     PlainCritic,
     variant_widths,
 )
-from torchsym.nn.canonical import Frame
+from torchsym.nn.frames import Frame
 from torchsym.rl.augment import Augmenter
 from torchsym.rl.variants import VARIANTS, check_frame, network_inputs, split_rows
 from torchsym.rl.replay import Batch
@@ -135,7 +135,7 @@ class SAC:
         offset: ``(d_obs,)`` symmetry origin (``None``: zeros).
         seed: seeds the augmentation generator (network init and sampling use torch's global
             generator: seed it before).
-        frame: the ``canonical`` variant's :class:`~torchsym.nn.canonical.Frame` on centred
+        frame: the ``canonical`` variant's :class:`~torchsym.nn.frames.Frame` on centred
             observations (:func:`torchsym.models.frame_for`); other variants take none.
 
     Methods take numpy observations ``(d_obs,)`` and give numpy actions ``(d_act,)``.

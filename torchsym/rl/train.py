@@ -229,7 +229,7 @@ def train(
             against the simulator first (:func:`torchsym.verify`, 8 states, horizon 5) and
             raise ``ValueError`` if the dynamics contradict an element; an approximate
             element gives a ``UserWarning``. Skipped for envs whose state cannot be set.
-        frame: the ``canonical`` agent's :class:`~torchsym.nn.canonical.Frame` (default
+        frame: the ``canonical`` agent's :class:`~torchsym.nn.frames.Frame` (default
             ``frame_for(spec, group)``).
         **hparams: fields of :class:`~torchsym.rl.SACConfig` (Box actions) or
             :class:`~torchsym.rl.DQNConfig` (discrete actions).

@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import torch
 
-from torchsym.nn.canonical import Frame
+from torchsym.nn.frames import Frame
 
 __all__ = ["VARIANTS", "check_frame", "network_inputs", "split_rows"]
 
 VARIANTS = ("plain", "equivariant", "augment", "canonical")
 """The agent variants: plain networks, equivariant networks (weight sharing), plain networks +
-augmentation, plain networks on canonical observations (a frame, :mod:`torchsym.nn.canonical`)."""
+augmentation, plain networks on canonical observations (a frame, :mod:`torchsym.nn.frames`)."""
 
 
 def check_frame(variant: str, frame, obs_size: int) -> None:
@@ -26,7 +26,7 @@ def check_frame(variant: str, frame, obs_size: int) -> None:
             raise ValueError(f"frame is for variant='canonical', got it with variant={variant!r}")
         return
     if not isinstance(frame, Frame):
-        raise ValueError("variant='canonical' needs frame=, a torchsym.nn.canonical.Frame "
+        raise ValueError("variant='canonical' needs frame=, a torchsym.nn.frames.Frame "
                          f"(torchsym.models.frame_for(spec, group)), got {type(frame).__name__}")
     if frame.obs_size != obs_size:
         raise ValueError(f"frame acts on {frame.obs_size} observation features, obs_rep on {obs_size}")
@@ -41,7 +41,7 @@ def network_inputs(obs: torch.Tensor, offset: torch.Tensor, frame: Frame | None 
 
 def split_rows(x, n: int):
     """The first ``n`` rows of network inputs (a tensor or a frame's
-    :class:`~torchsym.nn.canonical.Canonical`) and the rest."""
+    :class:`~torchsym.nn.frames.Canonical`) and the rest."""
     if isinstance(x, torch.Tensor):
         return x[:n], x[n:]
     return x.rows(slice(None, n)), x.rows(slice(n, None))

@@ -162,6 +162,7 @@ def main() -> None:
           f"{(time.perf_counter() - t0) * 1e3:.1f} ms")
     hidden_blocks(iters, runs)
     expansion_forms(iters, runs)
+    torch_internals(iters, runs)
 
 
 def expansion_forms(iters: int, runs: int) -> None:
@@ -279,6 +280,81 @@ def hidden_blocks(iters: int, runs: int) -> None:
             print(f"{gname:<6}{key:>14}" + "".join(f"{row[n][0] * 1e3:>8.3f} ms" for n in names)
                   + "".join(f"{row[n][1]:>14.2f}x" for n in names[:-1]))
         print(f"{gname:<6}{'':>14}torchsym 'auto' chose algorithm={algo!r}")
+
+
+class _Attributes:
+    """A module's buffers or submodules through torch's public accessors (``getattr`` /
+    ``setattr``), behind the dictionary interface of :mod:`torchsym.nn.internals`."""
+
+    def __init__(self, module):
+        self.module = module
+
+    def __getitem__(self, name):
+        return getattr(self.module, name)
+
+    def __setitem__(self, name, value):
+        setattr(self.module, name, value)
+
+
+PUBLIC_ACCESSORS = {"buffer_dict": _Attributes, "child_dict": _Attributes, "own_parameters": list}
+
+
+def torch_internals(iters: int, runs: int) -> None:
+    """The gain of :mod:`torchsym.nn.internals`: the same networks with its dictionary reads
+    swapped for torch's public accessors, each against a plain MLP of the same widths."""
+    from torchsym.nn import internals
+
+    print("\ntorch internals (torchsym.nn.internals) against torch's public accessors: forward in eval "
+          "mode under no_grad,\nand a training step; an acting-size EquivariantMLP (D4, hidden 64, 64); "
+          "ratios are medians of per-run ratios to plain")
+    header = f"{'batch':<7}{'':>14}{'internals':>12}{'public':>12}{'plain':>12}{'int/plain':>11}{'pub/plain':>11}"
+    print(header)
+    print("-" * len(header))
+    fast = {name: getattr(internals, name) for name in PUBLIC_ACCESSORS}
+    group = Group.dihedral(4)
+    mlp = EquivariantMLP(group, hidden=(64, 64))
+    plain = plain_like(mlp)
+    inner = 20  # calls per timed call: the swap of accessors is outside the inner loop
+
+    def using(accessors, fn):
+        def run():
+            for name, impl in accessors.items():
+                setattr(internals, name, impl)
+            try:
+                for _ in range(inner):
+                    fn()
+            finally:
+                for name, impl in fast.items():
+                    setattr(internals, name, impl)
+        return run
+
+    for batch in (1, 256):
+        x, y = torch.randn(batch, 2), torch.randn(batch, 1)
+        opts = {"eq": torch.optim.Adam(mlp.parameters(), lr=1e-4), "plain": torch.optim.Adam(plain.parameters(), lr=1e-4)}
+
+        def step(model, opt):
+            def go():
+                opt.zero_grad(set_to_none=True)
+                nn.functional.mse_loss(model(x), y).backward()
+                opt.step()
+            return go
+
+        for key in ("forward_eval", "train_step"):
+            if key == "forward_eval":
+                mlp.eval(), plain.eval()
+                ctx = torch.no_grad()
+                eq_fn, plain_fn = (lambda: mlp(x)), (lambda: plain(x))
+            else:
+                mlp.train(), plain.train()
+                ctx = torch.enable_grad()
+                eq_fn, plain_fn = step(mlp, opts["eq"]), step(plain, opts["plain"])
+            with ctx:
+                times = paired_times({"internals": using(fast, eq_fn), "public": using(PUBLIC_ACCESSORS, eq_fn),
+                                      "plain": using(fast, plain_fn)}, max(1, iters // 4), runs)
+            med = {n: statistics.median(t) / inner for n, t in times.items()}
+            ratio = {n: statistics.median(a / b for a, b in zip(t, times["plain"])) for n, t in times.items()}
+            print(f"{batch:<7}{key:>14}" + "".join(f"{med[n] * 1e6:>9.1f} us" for n in ("internals", "public", "plain"))
+                  + f"{ratio['internals']:>10.2f}x{ratio['public']:>10.2f}x")
 
 
 if __name__ == "__main__":

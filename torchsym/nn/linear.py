@@ -24,6 +24,7 @@ from torch import nn
 
 from torchsym.groups.group import Group
 from torchsym.groups.representations import Representation, require_finite_group
+from torchsym.nn import internals
 from torchsym.nn.basis import (
     equivariant_basis,
     generator_indices,
@@ -191,11 +192,6 @@ def _unit_entries(basis: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     return basis / rms[:, None, None], rms
 
 
-def param_versions(params: list[torch.Tensor]) -> tuple:
-    """What an eval-mode cache is keyed on: each parameter's in-place version and storage."""
-    return tuple((p._version, p.data_ptr()) for p in params)
-
-
 def cache_unusable(t: torch.Tensor) -> bool:
     """A tensor cached under ``torch.inference_mode()`` cannot enter autograd outside it."""
     return t.is_inference() and not torch.is_inference_mode_enabled()
@@ -358,7 +354,7 @@ class EquivariantLinear(nn.Module):
             elif len(found[1]) < 2:
                 why = f"{rep.name} has a single isotypic component (nothing to split)"
             else:
-                plan = spectral_plan(rep, self._buffers[self._plan[0][0][2]])
+                plan = spectral_plan(rep, self.get_buffer(self._plan[0][0][2]))
                 if plan is None:
                     why = f"the basis is not block diagonal in the isotypic basis of {rep.name}"
         if why is not None:
@@ -402,8 +398,8 @@ class EquivariantLinear(nn.Module):
         if k * bo * bi > KRON_MAX_BASIS or mo * mi * mi * k * bo * bi > KRON_MAX_MACS:
             return prefix, "dense", prefix
         name = f"{prefix}_kron{mi}"
-        if name not in self._buffers:
-            scaled = self._buffers[prefix]
+        if name not in dict(self.named_buffers(recurse=False)):
+            scaled = self.get_buffer(prefix)
             kron = scaled.new_zeros(mi, k, bo, mi, bi)
             idx = torch.arange(mi)
             kron[idx, :, :, idx, :] = scaled
@@ -421,7 +417,7 @@ class EquivariantLinear(nn.Module):
                 )
                 for entry in row:
                     if entry is not None:  # sigma for the orthonormal basis, times its rms
-                        rms = self._buffers[f"{entry[2]}_rms"]
+                        rms = self.get_buffer(f"{entry[2]}_rms")
                         std = self.init_gain * math.sqrt(fo.rep.size / total)
                         self.coeffs[entry[0]].normal_(0.0, std).mul_(rms)
             for p in self.bias_coeffs:
@@ -431,16 +427,14 @@ class EquivariantLinear(nn.Module):
     # --------------------------------------------------------------- weight expansion
 
     def _params(self) -> list[torch.Tensor]:
-        # the ParameterLists' own dicts: iterating a ParameterList costs ~5 us a call, which is
-        # most of the eval-mode overhead over nn.Linear
-        mods = self._modules
-        return [*mods["coeffs"]._parameters.values(), *mods["bias_coeffs"]._parameters.values()]
+        children = internals.child_dict(self)  # the eval path's lookups: see internals.py
+        return [*internals.own_parameters(children["coeffs"]), *internals.own_parameters(children["bias_coeffs"])]
 
     def _block(self, coeff: torch.Tensor, form: str, name: str, in_size: int) -> torch.Tensor:
         """``(m_o b_o, m_i b_i)`` weight block: ``W[o a, i b] = sum_k c[o, i, k] B[k, a, b]``;
         ``in_size = m_i b_i``."""
         mo, mi, k = coeff.shape
-        basis = self._buffers[name]
+        basis = internals.buffer_dict(self)[name]
         if form == "kron":  # basis: (m_i k, b_o m_i b_i)
             return torch.mm(coeff.reshape(mo, mi * k), basis).view(-1, in_size)
         _, bo, bi = basis.shape
@@ -453,7 +447,7 @@ class EquivariantLinear(nn.Module):
         if single is not None:  # one block and its bias: the loops below cost ~10 us a call
             form, name, in_size, bias_name = single
             w = self._block(params[0], form, name, in_size)
-            return w, (params[1] @ self._buffers[bias_name]).view(-1) if bias_name else self._anchor.new_zeros(0)
+            return w, (params[1] @ internals.buffer_dict(self)[bias_name]).view(-1) if bias_name else self._anchor.new_zeros(0)
         coeffs, bias_coeffs = params[: len(self.coeffs)], params[len(self.coeffs) :]
         like = coeffs[0] if coeffs else self._anchor
         rows = []
@@ -477,7 +471,7 @@ class EquivariantLinear(nn.Module):
             if e is None:
                 parts.append(like.new_zeros(fo.size))
             else:
-                parts.append((bias_coeffs[e[0]] @ self._buffers[e[1]]).reshape(-1))
+                parts.append((bias_coeffs[e[0]] @ internals.buffer_dict(self)[e[1]]).reshape(-1))
         return parts[0] if len(parts) == 1 else torch.cat(parts)
 
     def _weights(self) -> tuple[torch.Tensor, torch.Tensor | None]:
@@ -485,13 +479,12 @@ class EquivariantLinear(nn.Module):
         if self.training:
             w, b = self._expand(params)
         else:
-            version = param_versions(params)
-            buffers = self._buffers  # direct dict access: Module.__getattr__ costs ~0.6 us
+            version = internals.version_key(params)
+            buffers = internals.buffer_dict(self)
             w, b = buffers["_weight_cache"], buffers["_bias_cache"]
             if w is None or version != self._cache_version or cache_unusable(w):
                 with torch.no_grad():
                     w, b = self._expand(params)
-                # straight into the dict: Module.__setattr__ on a buffer costs ~20 us
                 buffers["_weight_cache"], buffers["_bias_cache"] = w, b
                 self._cache_version = version
             if torch.is_grad_enabled() and any(p.requires_grad for p in params):
@@ -532,14 +525,14 @@ class EquivariantLinear(nn.Module):
         """The spectral form; in eval mode its per-component weights are cached like the dense
         weight (rebuilt when a coefficient changes), unless gradients are wanted."""
         runs, names = self._spectral
-        buffers = self._buffers
+        buffers = internals.buffer_dict(self)
         params = self._params()
         coeff = params[0]
         if self.training or (torch.is_grad_enabled() and any(p.requires_grad for p in params)):
             weights = spectral_weights(coeff, [buffers[n] for n in names])
             bias = self._bias_vector(params[1:], coeff)
         else:
-            version = param_versions(params)
+            version = internals.version_key(params)
             hit = self._spectral_cache
             if hit is None or hit[0] != version or cache_unusable(hit[1][0]):
                 with torch.no_grad():

@@ -6,9 +6,7 @@ import math
 from collections.abc import Callable, Sequence
 
 import torch
-import torch.nn.functional as F
 from torch import nn
-from torch.nn.modules import module as _module
 
 from torchsym.groups import representations as reps
 from torchsym.groups.group import Group
@@ -17,7 +15,6 @@ from torchsym.nn.linear import (
     RepSpec,
     check_group,
     check_init_gain,
-    param_versions,
 )
 
 __all__ = ["EquivariantMLP"]
@@ -95,46 +92,12 @@ class EquivariantMLP(nn.Module):
             if i < len(hidden):
                 layers.append(activation())
         self.net = nn.Sequential(*layers)
-        self._eval_plan: tuple | None = None  # (parameter versions, per-module (w, b) or None)
 
     def forward(self, x):
         if not isinstance(x, torch.Tensor):
             raise TypeError(f"x must be a torch.Tensor, got {type(x).__name__} (torch.as_tensor converts an array)")
-        if self.training or torch.is_grad_enabled() or self._hooked():
-            return self.net(x)
-        return self._forward_cached(x)
-
-    def _hooked(self) -> bool:
-        if _module._global_forward_hooks or _module._global_forward_pre_hooks:
-            return True
-        # a hook on a layer, or a layer put back in training mode on its own, takes the
-        # ordinary path
-        return any(m._forward_hooks or m._forward_pre_hooks or m.training for m in self.net)
-
-    def _forward_cached(self, x):
-        """Eval mode under ``no_grad``: one version check for the whole network, then
-        ``F.linear`` on each dense layer's cached weight. Per-layer ``Module.__call__`` and cache
-        checks cost ~5 us a layer here, which is most of the gap to a plain MLP at small widths."""
-        mods = list(self.net)
-        params = [p for m in mods if isinstance(m, EquivariantLinear) for p in m._params()]
-        version = param_versions(params)
-        plan = self._eval_plan
-        if plan is None or plan[0] != version or len(plan[1]) != len(mods):
-            plan = (version, [
-                m._weights() if isinstance(m, EquivariantLinear) and m._spectral is None else None
-                for m in mods
-            ])
-            self._eval_plan = plan
-        first = mods[0]
-        if isinstance(first, EquivariantLinear) and (x.dim() == 0 or x.shape[-1] != first.in_features):
-            return first(x)  # its clear error
-        for m, wb in zip(mods, plan[1]):
-            x = m(x) if wb is None else F.linear(x, wb[0], wb[1])
-        return x
-
-    def train(self, mode: bool = True) -> EquivariantMLP:
-        self._eval_plan = None
-        return super().train(mode)
+        # each layer caches its weight in eval mode; hooks on the layers run as on any module
+        return self.net(x)
 
     def export(self) -> nn.Sequential:
         """``nn.Sequential`` of plain ``nn.Linear`` layers and the same activation modules."""

@@ -92,7 +92,23 @@ def _orbit_classes(rep: Representation) -> torch.Tensor:
 # ----------------------------------------------------------------------------- networks
 
 
-class EquivariantQNetwork(nn.Module):
+class _EquivariantNetwork(nn.Module):
+    """What the three networks share: a finite group, the observation's representation and one
+    more (the actions'), checked against it, and an :class:`~torchsym.nn.EquivariantMLP`."""
+
+    def __init__(self, group: Group, obs_rep: Representation, other: Representation, other_name: str):
+        super().__init__()
+        self.group = check_group(group)
+        self.obs_rep = _check_rep(obs_rep, self.group, "obs_rep")
+        self.obs_size = obs_rep.size
+        _check_rep(other, self.group, other_name)
+
+    def _build_mlp(self, in_rep: Representation, out_rep: Representation, hidden, activation, init_gain):
+        self.mlp = EquivariantMLP(self.group, in_rep, out_rep, hidden=hidden, activation=activation,
+                                  init_gain=init_gain)
+
+
+class EquivariantQNetwork(_EquivariantNetwork):
     """Q-values of discrete actions, permuted by the group like the actions themselves.
 
     .. math:: Q(\\rho_{obs}(g)\\, s) = P(g)\\, Q(s) \\quad \\forall g \\in G,
@@ -124,31 +140,19 @@ class EquivariantQNetwork(nn.Module):
         True
     """
 
-    def __init__(
-        self,
-        group: Group,
-        obs_rep: Representation,
-        n_actions_perm: Representation,
-        hidden: Sequence[int] = (128, 128),
-        activation: Callable[[], nn.Module] = nn.ReLU,
-        init_gain: float = TORCH_INIT_GAIN,
-    ):
-        super().__init__()
-        self.group = check_group(group)
-        self.obs_rep = _check_rep(obs_rep, self.group, "obs_rep")
-        self.action_rep = _check_rep(n_actions_perm, self.group, "n_actions_perm")
+    def __init__(self, group: Group, obs_rep: Representation, n_actions_perm: Representation,
+                 hidden: Sequence[int] = (128, 128), activation: Callable[[], nn.Module] = nn.ReLU,
+                 init_gain: float = TORCH_INIT_GAIN):
+        super().__init__(group, obs_rep, n_actions_perm, "n_actions_perm")
+        self.action_rep = n_actions_perm
         if not _is_permutation(self.action_rep):
             raise ValueError(
                 f"n_actions_perm ({self.action_rep.name}) must be a permutation representation "
                 f"(0/1 matrices with one 1 per row and column): build it with "
                 f"representations.permutation(group, perms)"
             )
-        self.obs_size = obs_rep.size
         self.n_actions = n_actions_perm.size
-        self.mlp = EquivariantMLP(
-            self.group, obs_rep, n_actions_perm, hidden=hidden, activation=activation,
-            init_gain=init_gain,
-        )
+        self._build_mlp(obs_rep, n_actions_perm, hidden, activation, init_gain)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         """``(..., d_obs) -> (..., |A|)`` Q-values."""
@@ -160,7 +164,7 @@ class EquivariantQNetwork(nn.Module):
         return self.mlp.export()
 
 
-class EquivariantCritic(nn.Module):
+class EquivariantCritic(_EquivariantNetwork):
     """Invariant action-value :math:`Q(s, a)` for continuous actions.
 
     .. math:: Q(\\rho_{obs}(g)\\, s,\\ \\rho_{act}(g)\\, a) = Q(s, a) \\quad \\forall g \\in G.
@@ -181,25 +185,13 @@ class EquivariantCritic(nn.Module):
     Shapes: ``obs (..., d_obs)``, ``act (..., d_act)`` -> ``(..., 1)``.
     """
 
-    def __init__(
-        self,
-        group: Group,
-        obs_rep: Representation,
-        act_rep: Representation,
-        hidden: Sequence[int] = (128, 128),
-        activation: Callable[[], nn.Module] = nn.ReLU,
-        init_gain: float = TORCH_INIT_GAIN,
-    ):
-        super().__init__()
-        self.group = check_group(group)
-        self.obs_rep = _check_rep(obs_rep, self.group, "obs_rep")
-        self.act_rep = _check_rep(act_rep, self.group, "act_rep")
-        self.obs_size, self.act_size = obs_rep.size, act_rep.size
+    def __init__(self, group: Group, obs_rep: Representation, act_rep: Representation,
+                 hidden: Sequence[int] = (128, 128), activation: Callable[[], nn.Module] = nn.ReLU,
+                 init_gain: float = TORCH_INIT_GAIN):
+        super().__init__(group, obs_rep, act_rep, "act_rep")
+        self.act_rep, self.act_size = act_rep, act_rep.size
         self.in_rep = obs_rep + act_rep
-        self.mlp = EquivariantMLP(
-            self.group, self.in_rep, reps.trivial(self.group), hidden=hidden, activation=activation,
-            init_gain=init_gain,
-        )
+        self._build_mlp(self.in_rep, reps.trivial(self.group), hidden, activation, init_gain)
 
     def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
         """``obs (..., d_obs)``, ``act (..., d_act)`` -> ``(..., 1)`` values."""
@@ -217,7 +209,7 @@ class EquivariantCritic(nn.Module):
         return self.mlp.export()
 
 
-class EquivariantActor(nn.Module):
+class EquivariantActor(_EquivariantNetwork):
     """Gaussian policy head: an equivariant mean and an invariant log standard deviation.
 
     .. math:: \\mu(\\rho_{obs}(g)\\, s) = \\rho_{act}(g)\\, \\mu(s), \\qquad
@@ -236,36 +228,19 @@ class EquivariantActor(nn.Module):
     The log-std is clamped to ``log_std_bounds`` (elementwise, so still invariant).
 
     Args:
-        group: a finite group.
-        obs_rep: representation of ``group`` on the observation, size ``d_obs``.
-        act_rep: representation of ``group`` on the action, size ``d_act``.
-        hidden: hidden widths (rounded up to multiples of ``|G|``, regular channels).
-        activation: pointwise activation module class.
-        init_gain: initial weight scale (default :data:`~torchsym.nn.linear.TORCH_INIT_GAIN`:
-            ``nn.Linear``'s, so the network starts at the scales of the plain one it replaces;
-            1 for a variance-preserving init).
+        group, obs_rep, act_rep, hidden, activation, init_gain: as for :class:`EquivariantCritic`.
         state_dependent_std: log-std from the network (True) or a learned parameter (False).
         log_std_bounds: ``(low, high)`` clamp of the log-std.
 
     Shapes: ``obs (..., d_obs)`` -> ``(mean (..., d_act), log_std (..., d_act))``.
     """
 
-    def __init__(
-        self,
-        group: Group,
-        obs_rep: Representation,
-        act_rep: Representation,
-        hidden: Sequence[int] = (128, 128),
-        activation: Callable[[], nn.Module] = nn.ReLU,
-        init_gain: float = TORCH_INIT_GAIN,
-        *,
-        state_dependent_std: bool = True,
-        log_std_bounds: tuple[float, float] = (-20.0, 2.0),
-    ):
-        super().__init__()
-        self.group = check_group(group)
-        self.obs_rep = _check_rep(obs_rep, self.group, "obs_rep")
-        self.act_rep = _check_rep(act_rep, self.group, "act_rep")
+    def __init__(self, group: Group, obs_rep: Representation, act_rep: Representation,
+                 hidden: Sequence[int] = (128, 128), activation: Callable[[], nn.Module] = nn.ReLU,
+                 init_gain: float = TORCH_INIT_GAIN, *, state_dependent_std: bool = True,
+                 log_std_bounds: tuple[float, float] = (-20.0, 2.0)):
+        super().__init__(group, obs_rep, act_rep, "act_rep")
+        self.act_rep = act_rep
         if not isinstance(state_dependent_std, bool):
             raise TypeError(
                 f"state_dependent_std must be a bool, got {type(state_dependent_std).__name__}"
@@ -276,16 +251,13 @@ class EquivariantActor(nn.Module):
                 f"log_std_bounds must be (low, high) with low < high, got {log_std_bounds!r}"
             )
         self.log_std_bounds = (low, high)
-        self.obs_size, self.act_size = obs_rep.size, act_rep.size
+        self.act_size = act_rep.size
         self.state_dependent_std = state_dependent_std
         classes = _orbit_classes(act_rep)
         self.n_std = int(classes.max()) + 1
         self.register_buffer("std_class", classes, persistent=False)
         out_rep = act_rep + reps.trivial(self.group, self.n_std) if state_dependent_std else act_rep
-        self.mlp = EquivariantMLP(
-            self.group, obs_rep, out_rep, hidden=hidden, activation=activation,
-            init_gain=init_gain,
-        )
+        self._build_mlp(obs_rep, out_rep, hidden, activation, init_gain)
         if state_dependent_std:
             self.log_std_param = None
         else:

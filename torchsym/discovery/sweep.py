@@ -81,29 +81,16 @@ def _cylindrical(points: torch.Tensor, frames: torch.Tensor | None):
     return torch.hypot(x, y), torch.atan2(y, x), z
 
 
-def sweep_hits(
-    tests: torch.Tensor,
-    buffer: torch.Tensor,
-    axis: torch.Tensor | None,
-    increment: float,
-    count: int,
-    radius,
-    need: torch.Tensor | None = None,
-) -> torch.Tensor:
-    """Which test points land within the radius of a buffer point, at every grid angle.
+def sweep_hits(tests: torch.Tensor, buffer: torch.Tensor, axis: torch.Tensor | None, increment: float,
+               count: int, radius, need: torch.Tensor | None = None) -> torch.Tensor:
+    """Which test points land within the radius of a buffer point, at every grid angle: the
+    one-axis case of :func:`sweep_axes`.
 
     Args:
         tests: ``(T, d)`` test points (already pre-transformed for non-rotation families).
-        buffer: ``(N, d)`` buffer points.
         axis: unit 3-vector (3-D) or ``None`` (2-D).
-        increment: grid step in radians; the grid is ``k * increment`` for ``k < count``, all
-            in ``[0, 2*pi)``.
-        count: number of grid angles.
-        radius: a positive float, or an ``(N,)`` tensor of per-buffer-point radii.
-        need: optional ``(T, count)`` bool: only these (test, angle) entries are wanted (the
-            others are ``False`` in the result). Only the pairs whose arc can reach a wanted
-            angle are formed: with a grid lookup settling most entries first
-            (:meth:`~torchsym.discovery.grid.BallGrid.classify`) this is a small share.
+        need: optional ``(T, count)`` bool: only these (test, angle) entries are wanted.
+        buffer, increment, count, radius: as for :func:`sweep_axes`.
 
     Returns:
         ``(T, count)`` bool tensor: ``hits[i, k]`` iff ``R(k * increment) tests[i]`` is within
@@ -129,8 +116,14 @@ def sweep_axes(
         tests: ``(K, T, d)``: test points of each axis.
         buffer: ``(N, d)`` buffer points (the same for every axis).
         axes: ``(K, 3)`` axes (3-D; normalised here) or ``None`` (2-D, ``K = 1``).
-        increment, count, radius: as :func:`sweep_hits`.
-        need: optional ``(K, T, count)`` bool, as :func:`sweep_hits`'s per axis.
+        increment: grid step in radians; the grid is ``k * increment`` for ``k < count``, all
+            in ``[0, 2*pi)``.
+        count: number of grid angles.
+        radius: a positive float, or an ``(N,)`` tensor of per-buffer-point radii.
+        need: optional ``(K, T, count)`` bool: only these (test, angle) entries are wanted (the
+            others are ``False`` in the result). Only the pairs whose arc can reach a wanted
+            angle are formed: with a grid lookup settling most entries first
+            (:meth:`~torchsym.discovery.grid.BallGrid.classify`) this is a small share.
 
     Returns:
         ``(K, T, count)`` bool tensor.

@@ -441,6 +441,12 @@ class Group:
                 self._cache["name"] = schoenflies_name(self._elements)
         return self._cache["name"]
 
+    def _memo(self, key: str, compute):
+        """``compute()``, once per group: the group is immutable, so derived tables are kept."""
+        if key not in self._cache:
+            self._cache[key] = compute()
+        return self._cache[key]
+
     def _require_finite(self, what: str) -> torch.Tensor:
         if not self.is_finite:
             raise ContinuousGroupError(
@@ -473,26 +479,19 @@ class Group:
     def cayley_table(self) -> torch.Tensor:
         """``(|G|, |G|)`` long: ``table[i, j]`` is the index of ``elements[i] @ elements[j]``."""
         elements = self._require_finite("cayley_table()")
-        if "table" not in self._cache:
-            self._cache["table"] = cayley_table(elements)
-        return self._cache["table"].clone()
+        return self._memo("table", lambda: cayley_table(elements)).clone()
 
     @property
     def inverses(self) -> torch.Tensor:
         """``(|G|,)`` long: index of the inverse of each element."""
         elements = self._require_finite("inverses")
-        if "inverses" not in self._cache:
-            idx, _ = match(elements.transpose(1, 2), elements)
-            self._cache["inverses"] = idx
-        return self._cache["inverses"].clone()
+        return self._memo("inverses", lambda: match(elements.transpose(1, 2), elements)[0]).clone()
 
     @property
     def element_orders(self) -> torch.Tensor:
         """``(|G|,)`` long: the order of each element."""
         elements = self._require_finite("element_orders")
-        if "orders" not in self._cache:
-            self._cache["orders"] = element_orders(elements)
-        return self._cache["orders"].clone()
+        return self._memo("orders", lambda: element_orders(elements)).clone()
 
     @property
     def generators(self) -> torch.Tensor:
@@ -557,9 +556,7 @@ class Group:
         return bool(self._contains_all(m[None], atol)[0])
 
     def _reps_rows(self) -> list:
-        if "reps_rows" not in self._cache:
-            self._cache["reps_rows"] = self._reps.tolist()
-        return self._cache["reps_rows"]
+        return self._memo("reps_rows", self._reps.tolist)
 
     def _axis_row(self) -> list | None:
         return None if self._axis is None else self._axis.tolist()

@@ -12,8 +12,10 @@ networks are those of :mod:`torchsym.models`.
 * ``rollout.py``: :class:`EnvLoop` (one environment into the buffer, resets at episode ends),
   :func:`evaluate`.
 * ``augment.py``: :func:`augment_batch`, :class:`Augmenter`.
-* ``variants.py``: the agent variants (:data:`VARIANTS`) and their networks' input (every
+* ``variants.py``: the agent variants (:data:`VARIANTS`), what every agent sets up alike
+  (:class:`~torchsym.rl.variants.AgentBase`) and its networks' input (every
   network, the plain baselines included, lives in :mod:`torchsym.models`).
+* ``config.py``: :class:`AgentConfig`, the hyper-parameters every agent has.
 * ``sac.py``: :class:`SAC`, :class:`SACConfig`; ``dqn.py``: :class:`DQN`, :class:`DQNConfig`.
 * ``log.py``: the flushed CSV log (:class:`CsvLog`, :func:`read_log`), :func:`steps_to_threshold`,
   :func:`area_under_curve`.
@@ -24,6 +26,7 @@ environment (``pip install 'torchsym[envs]'``).
 """
 
 from torchsym.rl.augment import Augmenter, augment_batch
+from torchsym.rl.config import AgentConfig
 from torchsym.rl.dqn import DQN, DQNConfig
 from torchsym.rl.log import COLUMNS, CsvLog, area_under_curve, read_log, steps_to_threshold
 from torchsym.rl.variants import VARIANTS
@@ -37,6 +40,7 @@ __all__ = [
     "DEFAULTS",
     "DQN",
     "VARIANTS",
+    "AgentConfig",
     "Augmenter",
     "Batch",
     "CsvLog",

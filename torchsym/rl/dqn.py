@@ -27,52 +27,37 @@ import torch.nn.functional as F
 from torch import nn
 
 from torchsym.groups.representations import Representation
-from torchsym.models import CanonicalQNetwork, EquivariantQNetwork, mlp, variant_widths
+from torchsym.models import CanonicalQNetwork, EquivariantQNetwork, mlp
 from torchsym.nn.frames import Frame
-from torchsym.rl.augment import Augmenter
-from torchsym.rl.variants import VARIANTS, check_frame, network_inputs, split_rows
+from torchsym.rl.config import AgentConfig
+from torchsym.rl.variants import AgentBase, split_rows
 from torchsym.rl.replay import Batch
 
 __all__ = ["DQN", "DQNConfig"]
 
 
 @dataclass
-class DQNConfig:
-    """Double-DQN hyper-parameters (shared by every variant).
+class DQNConfig(AgentConfig):
+    """Double-DQN hyper-parameters (shared by every variant): those of
+    :class:`~torchsym.rl.config.AgentConfig` (with a batch of 64 and 50 000 transitions by
+    default), and
 
     Attributes:
-        hidden: hidden widths (rounded up to multiples of ``|G|``).
-        lr: Adam learning rate.
-        gamma: discount.
         target_every: updates between copies of the online network into the target.
         eps_start, eps_end, eps_steps: linear exploration schedule over environment steps.
         max_grad_norm: gradient-norm clip.
-        batch_size: transitions per update.
-        buffer_size: replay capacity.
-        learning_starts: uniformly random actions (and no updates) for this many steps.
-        updates_per_step: gradient updates per environment step after ``learning_starts``.
-        equivariant_width: ``"same"`` (the equivariant networks get these widths, so about
-            ``1/|G|`` of plain's hidden-layer parameters) or ``"matched"`` (widths times
-            ``sqrt(|G|)``: about plain's parameter count, at more arithmetic per step). Plain and
-            augmenting agents ignore it.
     """
 
-    hidden: tuple[int, ...] = (128, 128)
-    lr: float = 1e-3
-    gamma: float = 0.99
+    batch_size: int = 64
+    buffer_size: int = 50_000
     target_every: int = 200
     eps_start: float = 1.0
     eps_end: float = 0.02
     eps_steps: int = 5000
     max_grad_norm: float = 10.0
-    batch_size: int = 64
-    buffer_size: int = 50_000
-    learning_starts: int = 1000
-    updates_per_step: int = 1
-    equivariant_width: str = "same"
 
 
-class DQN:
+class DQN(AgentBase):
     """A Double-DQN agent on one discrete action space of ``|A|`` actions.
 
     Args:
@@ -89,24 +74,12 @@ class DQN:
     Methods take numpy observations ``(d_obs,)`` and give integer actions.
     """
 
-    def __init__(
-        self,
-        variant: str,
-        obs_rep: Representation,
-        act_rep: Representation,
-        config: DQNConfig | None = None,
-        offset=None,
-        seed: int = 0,
-        frame: Frame | None = None,
-    ):
-        if variant not in VARIANTS:
-            raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
-        check_frame(variant, frame, obs_rep.size)
-        self.variant = variant
-        self.config = cfg = config or DQNConfig()
+    def __init__(self, variant: str, obs_rep: Representation, act_rep: Representation,
+                 config: DQNConfig | None = None, offset=None, seed: int = 0, frame: Frame | None = None):
+        cfg = config or DQNConfig()
+        hidden = self._setup(variant, obs_rep, act_rep, cfg, offset, seed, frame)
         group = obs_rep.group
         self.n_actions = act_rep.size
-        hidden = variant_widths(cfg.hidden, group.order, variant, cfg.equivariant_width)
         if variant == "equivariant":
             self.q = EquivariantQNetwork(group, obs_rep, act_rep, hidden)
         elif variant == "canonical":
@@ -116,11 +89,6 @@ class DQN:
         # Never trained: eval mode, so an equivariant target expands its weights once per copy.
         self.target = copy.deepcopy(self.q).requires_grad_(False).eval()
         self.opt = torch.optim.Adam(self.q.parameters(), lr=cfg.lr)
-        self.offset = torch.zeros(obs_rep.size) if offset is None else torch.as_tensor(
-            np.asarray(offset, dtype=np.float32))
-        self.augmenter = Augmenter(obs_rep, act_rep, offset) if variant == "augment" else None
-        self.frame = frame
-        self.generator = torch.Generator().manual_seed(int(seed))
         self.rng = np.random.default_rng(int(seed))
         self.updates = 0
 
@@ -133,9 +101,6 @@ class DQN:
         cfg = self.config
         frac = min(1.0, step / max(1, cfg.eps_steps))
         return cfg.eps_start + frac * (cfg.eps_end - cfg.eps_start)
-
-    def _inputs(self, obs: torch.Tensor):
-        return network_inputs(obs, self.offset, self.frame)
 
     @torch.no_grad()
     def greedy(self, obs: np.ndarray) -> int:

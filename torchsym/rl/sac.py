@@ -46,48 +46,30 @@ from torchsym.models import (
     EquivariantCritic,
     PlainActor,
     PlainCritic,
-    variant_widths,
 )
 from torchsym.nn.frames import Frame
-from torchsym.rl.augment import Augmenter
-from torchsym.rl.variants import VARIANTS, check_frame, network_inputs, split_rows
+from torchsym.rl.config import AgentConfig
+from torchsym.rl.variants import AgentBase, split_rows
 from torchsym.rl.replay import Batch
 
 __all__ = ["SAC", "SACConfig", "squashed_sample"]
 
 
 @dataclass
-class SACConfig:
-    """SAC hyper-parameters (shared by every variant).
+class SACConfig(AgentConfig):
+    """SAC hyper-parameters (shared by every variant): those of
+    :class:`~torchsym.rl.config.AgentConfig` (``lr`` is that of actor, critics and temperature),
+    and
 
     Attributes:
-        hidden: hidden widths of actor and critics (rounded up to multiples of ``|G|``).
-        lr: Adam learning rate of actor, critics and temperature.
-        gamma: discount.
         tau: target-critic polyak rate.
         init_alpha: initial temperature.
         log_std_bounds: clamp of the Gaussian log-std.
-        batch_size: transitions per update.
-        buffer_size: replay capacity.
-        learning_starts: uniformly random actions (and no updates) for this many steps.
-        updates_per_step: gradient updates per environment step after ``learning_starts``.
-        equivariant_width: ``"same"`` (the equivariant networks get these widths, so about
-            ``1/|G|`` of plain's hidden-layer parameters) or ``"matched"`` (widths times
-            ``sqrt(|G|)``: about plain's parameter count, at more arithmetic per step). Plain and
-            augmenting agents ignore it.
     """
 
-    hidden: tuple[int, ...] = (128, 128)
-    lr: float = 1e-3
-    gamma: float = 0.99
     tau: float = 0.005
     init_alpha: float = 0.1
     log_std_bounds: tuple[float, float] = (-10.0, 2.0)
-    batch_size: int = 256
-    buffer_size: int = 200_000
-    learning_starts: int = 1000
-    updates_per_step: int = 1
-    equivariant_width: str = "same"
 
 
 def squashed_sample(
@@ -122,7 +104,7 @@ def _check_squash_equivariant(act_rep: Representation, scale: torch.Tensor, shif
         )
 
 
-class SAC:
+class SAC(AgentBase):
     """A SAC agent on one continuous (Box) action space.
 
     Args:
@@ -141,29 +123,15 @@ class SAC:
     Methods take numpy observations ``(d_obs,)`` and give numpy actions ``(d_act,)``.
     """
 
-    def __init__(
-        self,
-        variant: str,
-        obs_rep: Representation,
-        act_rep: Representation,
-        low,
-        high,
-        config: SACConfig | None = None,
-        offset=None,
-        seed: int = 0,
-        frame: Frame | None = None,
-    ):
-        if variant not in VARIANTS:
-            raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
-        check_frame(variant, frame, obs_rep.size)
-        self.variant = variant
-        self.config = cfg = config or SACConfig()
+    def __init__(self, variant: str, obs_rep: Representation, act_rep: Representation, low, high,
+                 config: SACConfig | None = None, offset=None, seed: int = 0, frame: Frame | None = None):
+        cfg = config or SACConfig()
+        hidden = self._setup(variant, obs_rep, act_rep, cfg, offset, seed, frame)
         low = torch.as_tensor(np.asarray(low, dtype=np.float32))
         high = torch.as_tensor(np.asarray(high, dtype=np.float32))
         self.scale, self.shift = (high - low) / 2, (high + low) / 2
         group = obs_rep.group
         d_obs, d_act = obs_rep.size, act_rep.size
-        hidden = variant_widths(cfg.hidden, group.order, variant, cfg.equivariant_width)
         if variant == "equivariant":
             _check_squash_equivariant(act_rep, self.scale, self.shift)
             self.actor = EquivariantActor(
@@ -189,18 +157,10 @@ class SAC:
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.lr, foreach=True)
         self.critic_opt = torch.optim.Adam(self.critics.parameters(), lr=cfg.lr, foreach=True)
         self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=cfg.lr)
-        self.offset = torch.zeros(d_obs) if offset is None else torch.as_tensor(
-            np.asarray(offset, dtype=np.float32))
-        self.augmenter = Augmenter(obs_rep, act_rep, offset) if variant == "augment" else None
-        self.frame = frame
-        self.generator = torch.Generator().manual_seed(int(seed))
 
     def networks(self) -> dict[str, nn.Module]:
         """The trained networks, by name."""
         return {"actor": self.actor, "critics": self.critics}
-
-    def _inputs(self, obs: torch.Tensor):
-        return network_inputs(obs, self.offset, self.frame)
 
     def _policy(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         return self.actor(self._inputs(obs))

@@ -28,7 +28,8 @@ import numpy as np
 import torch
 
 from torchsym.groups.group import Group
-from torchsym.models import check_width_rule, frame_for
+from torchsym.models import frame_for
+from torchsym.rl.config import int_at_least as _int
 from torchsym.rl.dqn import DQN, DQNConfig
 from torchsym.rl.log import CsvLog, area_under_curve, steps_to_threshold
 from torchsym.rl.variants import VARIANTS
@@ -104,12 +105,6 @@ class TrainResult:
 # ----------------------------------------------------------------------------- validation
 
 
-def _int(value, name: str, low: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
-        raise ValueError(f"{name} must be an int >= {low}, got {value!r}")
-    return int(value)
-
-
 def _get_spec(env_id):
     if not isinstance(env_id, str):
         raise ValueError(f"env_id must be an environment id string, got {env_id!r}")
@@ -130,19 +125,7 @@ def _config(discrete: bool, env_id: str, hparams: Mapping):
             f"unknown hyper-parameter(s) {unknown} for {cls.__name__.removesuffix('Config')} on "
             f"{env_id}; valid: {sorted(names)}"
         )
-    cfg = cls(**{**DEFAULTS.get(env_id, {}), **hparams})
-    for name in ("batch_size", "buffer_size", "updates_per_step"):
-        _int(getattr(cfg, name), name, 1)
-    _int(cfg.learning_starts, "learning_starts", 0)
-    if not (isinstance(cfg.lr, (int, float)) and cfg.lr > 0):
-        raise ValueError(f"lr must be a number > 0, got {cfg.lr!r}")
-    if not (isinstance(cfg.gamma, (int, float)) and 0 <= cfg.gamma <= 1):
-        raise ValueError(f"gamma must be a number in [0, 1], got {cfg.gamma!r}")
-    if not isinstance(cfg.hidden, (tuple, list)) or not cfg.hidden:
-        raise ValueError(f"hidden must be a non-empty tuple of widths, got {cfg.hidden!r}")
-    cfg.hidden = tuple(_int(w, "hidden width", 1) for w in cfg.hidden)
-    check_width_rule(cfg.equivariant_width)  # before any output is written
-    return cfg
+    return cls(**{**DEFAULTS.get(env_id, {}), **hparams}).check()  # before any output is written
 
 
 def _prepare_out(out) -> Path | None:

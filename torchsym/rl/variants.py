@@ -8,11 +8,15 @@ symmetry origin and, for ``canonical``, canonicalised once for all the networks 
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
+from torchsym.groups.representations import Representation
+from torchsym.models import variant_widths
 from torchsym.nn.frames import Frame
+from torchsym.rl.augment import Augmenter
 
-__all__ = ["VARIANTS", "check_frame", "network_inputs", "split_rows"]
+__all__ = ["VARIANTS", "AgentBase", "check_frame", "network_inputs", "split_rows"]
 
 VARIANTS = ("plain", "equivariant", "augment", "canonical")
 """The agent variants: plain networks, equivariant networks (weight sharing), plain networks +
@@ -45,3 +49,26 @@ def split_rows(x, n: int):
     if isinstance(x, torch.Tensor):
         return x[:n], x[n:]
     return x.rows(slice(None, n)), x.rows(slice(n, None))
+
+
+class AgentBase:
+    """What every agent (:class:`~torchsym.rl.SAC`, :class:`~torchsym.rl.DQN`) sets up the same
+    way: the variant and its checks, the hyper-parameters, the symmetry origin, the augmenter of
+    the ``augment`` variant, the frame of ``canonical``, and a seeded generator."""
+
+    def _setup(self, variant: str, obs_rep: Representation, act_rep: Representation, config, offset,
+               seed: int, frame: Frame | None) -> tuple[int, ...]:
+        """Set the shared attributes; the variant's hidden widths."""
+        if variant not in VARIANTS:
+            raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+        check_frame(variant, frame, obs_rep.size)
+        self.variant, self.config, self.frame = variant, config, frame
+        self.offset = torch.zeros(obs_rep.size) if offset is None else torch.as_tensor(
+            np.asarray(offset, dtype=np.float32))
+        self.augmenter = Augmenter(obs_rep, act_rep, offset) if variant == "augment" else None
+        self.generator = torch.Generator().manual_seed(int(seed))
+        return variant_widths(config.hidden, obs_rep.group.order, variant, config.equivariant_width)
+
+    def _inputs(self, obs: torch.Tensor):
+        """What the networks read (:func:`network_inputs`)."""
+        return network_inputs(obs, self.offset, self.frame)

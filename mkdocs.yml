@@ -43,6 +43,7 @@ nav:
       - Symmetry in learning: rl.md
       - Layout of the package: layout.md
   - How-to guides:
+      - Your own environment: own-environment.md
       - Environments, specs and the dynamics check: environments.md
       - From a group to a network (and escnn): networks.md
       - Command line: cli.md

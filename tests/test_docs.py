@@ -3,6 +3,7 @@ place on an API page (``docs/reference``)."""
 
 import importlib
 import inspect
+import json
 import os
 import re
 import subprocess
@@ -41,7 +42,7 @@ def test_every_public_function_and_class_has_a_docstring(pkg, name, obj):
 
 def test_every_public_package_is_on_an_api_page():
     text = "\n".join(p.read_text() for p in (ROOT / "docs" / "reference").glob("*.md"))
-    shown = set(re.findall(r"^::: (\S+)", text, flags=re.M))
+    shown = set(re.findall(r"^::: (\S+)", text, flags=re.MULTILINE))
     missing = [p for p in PUBLIC if p not in shown and p != "torchsym.models"]
     assert not missing, missing
     assert {f"models.{m.stem}" for m in (ROOT / "models").glob("[!_]*.py")} <= shown
@@ -69,10 +70,82 @@ def test_the_site_builds_strict_and_shows_every_public_function_and_class(site):
 def test_the_readme_examples_run_in_order():
     """The README's Python blocks, one after the other in one namespace: ten lines of use, then
     the discovered group into an equivariant network (checked and exported)."""
-    blocks = re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), flags=re.S)
+    blocks = re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), flags=re.DOTALL)
     assert len(blocks) >= 2
     namespace: dict = {}
     for code in blocks:
         exec(compile(code, "README.md", "exec"), namespace)  # noqa: S102 - the README's own examples
     assert namespace["report"].group.name == "D4"
     assert namespace["group"] == namespace["report"].group
+
+
+# Runs the how-to guide's Python blocks in order in one namespace, in a process of its own (the
+# guide registers a gymnasium id, an effector and a spec, which must not leak into other tests),
+# and writes what each block printed, with the values the guide's text relies on, as JSON.
+_GUIDE_RUNNER = r"""
+import contextlib, io, json, re, sys
+text = open(sys.argv[1]).read()
+blocks = re.findall(r"```python\n(.*?)```", text, flags=re.DOTALL)
+ns, printed = {}, []
+for code in blocks:
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        exec(compile(code, sys.argv[1], "exec"), ns)
+    printed.append(out.getvalue())
+facts = {
+    "report": [ns["report"].group.name, ns["report"].conclusive],
+    "verify": [ns["check"].passed, ns["group"].name],
+    "small": [ns["small"].group.name, ns["small"].conclusive],
+    "d8": [ns["bad"].passed, ns["bad"].confirmed_group().name],
+    "returns": [len(ns["result"].eval_returns), ns["result"].config["agent"]],
+}
+json.dump({"printed": printed, "facts": facts}, open(sys.argv[2], "w"))
+"""
+
+
+def _guide_outputs(text: str) -> list[tuple[int, str]]:
+    """The guide's ```text blocks, each with the index of the ```python block it follows."""
+    pairs, index = [], -1
+    for lang, body in re.findall(r"```(python|text)\n(.*?)```", text, flags=re.DOTALL):
+        if lang == "python":
+            index += 1
+        else:
+            assert index >= 0, "a text block before any python block"
+            pairs.append((index, body))
+    return pairs
+
+
+def _output_pattern(expected: str) -> str:
+    """A regex for a shown output: each line must match a printed line in turn; ``...`` inside a
+    line matches anything on it, a line of ``...`` alone any number of lines."""
+    parts = []
+    for line in expected.splitlines():
+        if line.strip() == "...":
+            parts.append(r"(?:[^\n]*\n)*?")
+        else:
+            parts.append(re.escape(line.rstrip()).replace(r"\.\.\.", r"[^\n]*") + r"\n")
+    return "".join(parts)
+
+
+@pytest.mark.slow
+def test_the_own_environment_guide_runs_and_prints_what_it_shows(tmp_path):
+    """docs/own-environment.md: its Python blocks run in order in a fresh process (the
+    environment, effector, discovery, spec, dynamics check, training and the failure cases), and
+    each ```text block after a Python block is what that block prints."""
+    guide = ROOT / "docs" / "own-environment.md"
+    result = tmp_path / "guide.json"
+    proc = subprocess.run([sys.executable, "-c", _GUIDE_RUNNER, str(guide), str(result)],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=600, check=False,
+                          env={**os.environ, "MPLBACKEND": "Agg",
+                               "TORCHSYM_CACHE": str(tmp_path / "cache")})
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    run = json.loads(result.read_text())
+    assert run["facts"] == {"report": ["D4", True], "verify": [True, "D4"], "small": ["D4", False],
+                            "d8": [False, "D4"], "returns": [5, "equivariant"]}
+    shown = _guide_outputs(guide.read_text())
+    assert len(shown) >= 8
+    for index, expected in shown:
+        printed = "".join(line.rstrip() + "\n" for line in run["printed"][index].splitlines())
+        assert re.fullmatch(_output_pattern(expected), printed), (
+            f"docs/own-environment.md: python block {index + 1} no longer prints what the text "
+            f"block after it shows; it prints:\n{printed}")

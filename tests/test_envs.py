@@ -199,6 +199,13 @@ def test_user_registered_function_effector(registry_guard):
     assert pts.shape == (100, 2) and float(pts[:, 1].min()) > 0.5
 
 
+def test_an_effector_returning_a_view_of_the_live_state_records_every_point(registry_guard):
+    # qpos[:1] is a view into the simulator; each recorded point must be a copy
+    register_effector("InvertedDoublePendulum-v5", lambda env, obs: env.unwrapped.data.qpos[:2])
+    pts = collect("InvertedDoublePendulum-v5", 60, progress=False)
+    assert len(torch.unique(pts, dim=0)) > 30
+
+
 def test_user_registered_object_effector_gets_its_own_state(registry_guard):
     class CartFromReset:
         def reset(self, env, obs):

@@ -25,7 +25,7 @@ Example:
     ...     def point(self, env, obs):
     ...         return env.unwrapped.data.body("foot").xpos[[0, 2]] - self.start
     >>> register_effector("Hopper-v5", HopperFoot())
-    >>> register_effector("Swimmer-v5", lambda env, obs: env.unwrapped.data.qpos[:2])
+    >>> register_effector("Swimmer-v5", lambda env, obs: env.unwrapped.data.qpos[:2])  # copied per step
 """
 
 from __future__ import annotations

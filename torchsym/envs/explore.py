@@ -144,7 +144,9 @@ def wrap_effector(env, effector):
                 return obs, reward, terminated, truncated, info
 
             def _point(self, obs):
-                return np.asarray(self.effector.point(self.env, obs), dtype=np.float64).reshape(-1)
+                # a copy: an effector may return a view of the simulator's live state (qpos[:2]),
+                # which the next step would overwrite in every row recorded so far
+                return np.array(self.effector.point(self.env, obs), dtype=np.float64).reshape(-1)
 
         _WRAPPER = EffectorWrapper
     return _WRAPPER(env, effector)

@@ -1,6 +1,6 @@
 """Speed of EquivariantMLP against a plain MLP of the same widths (one process).
 
-    .venv/bin/python benchmarks/layers_speed.py [--quick]
+    .venv/bin/python benchmarks/layers_speed.py [--quick] [--only internals]
 
 Groups D4 (2-D, order 8) and the full octahedral group Oh (3-D, order 48, from a 90 degree turn
 about z, a 120 degree turn about (1, 1, 1) and -I); standard representation in, trivial out,
@@ -14,7 +14,8 @@ torchsym (``algorithm="auto"``, and ``"dense"`` forced), escnn (``nn.Linear`` on
 each call, as a user would) and plain torch. Last, the two expansions of a small weight block
 (``"kron"``: one matmul against a Kronecker-expanded basis; ``"dense"``: a matmul and a
 transpose-copy; ``KRON_MAX_BASIS`` and ``KRON_MAX_MACS`` of ``torchsym.nn.linear`` pick), in the same hidden block at the
-widths of small RL networks.
+widths of small RL networks. Last, the gain of ``torchsym.nn.internals`` (the private torch
+attributes the layers read) against torch's public accessors, on an acting-size network.
 The models of one comparison are timed in turn within each run; a time is the median over runs
 and a ratio the median of the per-run ratios to plain torch, so a burst of load on the shared
 machine moves numerator and denominator together.
@@ -106,9 +107,14 @@ def compare(models: dict[str, nn.Module], x, y, iters: int, runs: int) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats")
+    parser.add_argument("--only", choices=("internals",), help="run one table only")
     args = parser.parse_args()
     iters, runs = (10, 3) if args.quick else (30, 11)
     torch.manual_seed(0)
+    if args.only == "internals":
+        print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, float32, CPU")
+        torch_internals(iters, runs)
+        return
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, batch 256, float32, CPU")
     print(f"medians of {runs} runs of >= {iters} calls (>= {MIN_RUN_S * 1e3:.0f} ms a run); "
           f"'control' is a second plain MLP against the first (the noise floor), 'escnn' an escnn MLP "

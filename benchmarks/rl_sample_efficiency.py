@@ -1,7 +1,7 @@
 """Sample efficiency of equivariant and augmenting agents against the plain agent.
 
     .venv/bin/python benchmarks/rl_sample_efficiency.py [--quick] [--envs ...] [--seeds N]
-        [--variants ...] [--jobs 2] [--out DIR] [--summarise]
+        [--variants ...] [--jobs 2] [--out DIR] [--summarise] [--hold K]
 
 Per environment (SAC on InvertedPendulum-v5 and Reacher-v5, Double DQN on CartPole-v1), each
 variant (plain, equivariant, augment; the same hyper-parameters, ``torchsym.rl.DEFAULTS``, tuned
@@ -12,17 +12,26 @@ has ``1/|G|`` of plain's coefficients). A control, ``plain-wide`` (run only when
 ``--variants``), is the plain agent at those widths: it tells a gain of the symmetry from a gain
 of the width. ``canonical`` is the plain agent on canonical observations (a frame of the group,
 :mod:`torchsym.nn.frames`): its group is the continuous one where discovery finds one and the
-dynamics confirm its discretisation (Reacher: O(2); ``groups/<env>.frame.json``). Measured per run:
+dynamics confirm its discretisation (Reacher: O(2); ``groups/<env>.frame.json``). Measured per run,
+from its learning curve (the evaluation return: mean over the evaluation episodes, deterministic
+policy, every ``eval_every`` steps from step 0):
 
-* steps until the evaluation return (mean over the evaluation episodes, deterministic policy)
-  first reaches the threshold; a run that never does is *censored* at the budget;
+* steps to *hold* the threshold (the headline): the first evaluation step from which ``K``
+  consecutive evaluations (``--hold K``, default 3) are at or above it
+  (:func:`torchsym.rl.steps_to_hold`);
+* steps to *first* reach it, one evaluation at or above it (:func:`torchsym.rl.steps_to_threshold`);
+  a run that never holds (reaches) it is *censored* at the budget on that metric;
 * the area under the learning curve: the mean evaluation return over the budget (trapezoid);
+* the final return (mean of the last three evaluations) and the return at step 0;
 * training wall-clock per environment step (acting, storing and updating; evaluations excluded).
 
-Summary per variant: medians over seeds, the ratio of median steps to the plain agent's and the
-difference of median areas, each with a 95 % bootstrap interval (2000 resamples of the seeds,
-the same resample for both variants: seed ``k`` shares its evaluation start states across
-variants). A median that is censored makes the ratio a bound (marked ``>=`` / ``<=``).
+Summary per variant: medians over seeds; the ratios of median steps (hold, first hit) to the
+plain agent's and the differences of median area and final return, each with a 95 % bootstrap
+interval (2000 resamples of the seeds, the same resample for both variants and every metric:
+seed ``k`` shares its evaluation start states across variants). A median that is censored makes
+the ratio a bound (marked ``>=`` / ``<=``). The summary reads every figure off each finished
+run's recorded curve (``result.json``'s, the full-precision copy of ``log.csv``'s
+``eval_return``), so it rebuilds from the committed runs without training.
 
 Each run writes ``OUT/runs/<env>/<variant>/seed<k>/`` (``log.csv`` flushed per evaluation,
 ``config.json``, and ``result.json`` once finished). Finished runs are skipped when the command is
@@ -31,9 +40,9 @@ the finished runs. The default ``OUT`` is ``benchmarks/results/rl_sample_efficie
 committed: the table's raw data travel with it, and a benchmark longer than one sitting resumes
 on another machine. Outputs: ``OUT/summary.md`` (also printed; it says how many of the planned
 runs have finished), ``OUT/summary.json``, ``OUT/curves_<env>.png`` (mean +- std over seeds); a
-selection other than the default (``--envs``, ``--variants`` or ``--seeds`` given otherwise)
-writes ``summary_<envs>_<variants>[_<N>seeds].md`` and the like instead, so that a side run
-leaves the full table's files alone.
+selection other than the default (``--envs``, ``--variants`` or ``--seeds`` given otherwise, or
+``--hold`` other than 3) writes ``summary_<envs>_<variants>[_<N>seeds][_hold<K>].md`` and the
+like instead, so that a side run leaves the full table's files alone.
 ``--quick`` writes to ``runs/rl_sample_efficiency_quick/`` (not committed).
 """
 
@@ -73,6 +82,8 @@ CONTROLS = ("plain-wide", "canonical-generic")
 """Variants run only when named (``--variants plain-wide``); summaries list them where they ran."""
 VARIANTS = tuple(v for v in AGENTS if v not in CONTROLS)
 RESULTS = ROOT / "benchmarks" / "results" / "rl_sample_efficiency"
+HOLD = 3
+"""Consecutive evaluations at or above the threshold that count as holding it (``--hold``)."""
 
 
 @dataclass(frozen=True)
@@ -128,8 +139,7 @@ def run_one(out: str, env_id: str, variant: str, seed: int, task: dict) -> dict:
               eval_every=task["eval_every"], eval_episodes=task["eval_episodes"], progress=False, **extra)
     result = {
         "env_id": env_id, "variant": variant, "seed": seed, "task": task,
-        "steps_to_threshold": r.steps_to_threshold(task["threshold"]),
-        "auc": r.auc(task["budget"]), "final_return": float(r.eval_returns[-1]),
+        **r.metrics(task["threshold"], HOLD, task["budget"]),
         "ms_per_step": r.ms_per_step, "wall_time": r.wall_time,
         "parameters": sum(r.config["parameters"].values()),
         "curve_steps": r.steps.tolist(), "curve": r.eval_returns.tolist(),
@@ -238,9 +248,10 @@ def run_all(out: Path, tasks: dict[str, Task], variants, jobs: int) -> None:
     t0 = time.perf_counter()
 
     def report(i, r):
-        hit = r["steps_to_threshold"]
+        hit, hold = r["steps_to_threshold"], r["steps_to_hold"]
         print(f"[{i}/{len(todo)}] {r['env_id']} {r['variant']} seed {r['seed']}: "
-              f"{'threshold at ' + str(hit) if hit is not None else 'censored'}, "
+              f"{'threshold first at ' + str(hit) if hit is not None else 'threshold never reached'}, "
+              f"{'held from ' + str(hold) if hold is not None else 'never held'}, "
               f"AUC {r['auc']:.1f}, {r['ms_per_step']:.2f} ms/step, {r['wall_time']:.0f} s "
               f"(elapsed {time.perf_counter() - t0:.0f} s)", flush=True)
 
@@ -276,56 +287,88 @@ def bootstrap(stat, a: np.ndarray, b: np.ndarray, n: int = 2000, seed: int = 0):
     return tuple(np.percentile(values, [2.5, 97.5]))
 
 
-def summarise_variant(results: list[dict], task: Task) -> dict:
-    hits = np.array([r["steps_to_threshold"] is not None for r in results])
-    steps = np.array([r["steps_to_threshold"] if r["steps_to_threshold"] is not None
-                      else task.budget for r in results], dtype=float)
+def run_metrics(result: dict, task: Task, k: int) -> dict:
+    """One finished run's figures, read off its recorded curve (censored steps: ``None``)."""
+    from torchsym.rl import area_under_curve, final_return, steps_to_hold, steps_to_threshold
+
+    steps, curve = np.asarray(result["curve_steps"]), np.asarray(result["curve"], dtype=float)
+    if steps.size == 0 or steps[0] != 0:
+        raise ValueError(f"{result['env_id']} {result['variant']} seed {result['seed']}: the curve "
+                         "has no evaluation at step 0")
     return {
-        "seeds": [r["seed"] for r in results], "reached": int(hits.sum()), "runs": len(results),
-        "steps": steps, "hits": hits, "auc": np.array([r["auc"] for r in results]),
-        "median_steps": float(np.median(steps)),
-        "median_censored": bool(np.median(steps) >= task.budget),
-        "median_auc": float(np.median([r["auc"] for r in results])),
-        "ms_per_step": float(np.median([r["ms_per_step"] for r in results])),
-        "parameters": results[0]["parameters"],
-        "curves": (np.array(results[0]["curve_steps"]), np.array([r["curve"] for r in results])),
+        "first": steps_to_threshold(steps, curve, task.threshold),
+        "hold": steps_to_hold(steps, curve, task.threshold, k),
+        "auc": area_under_curve(steps, curve, task.budget),
+        "final": final_return(curve, 3),
+        "initial": float(curve[0]),
     }
 
 
+def summarise_variant(results: list[dict], task: Task, k: int = HOLD) -> dict:
+    metrics = [run_metrics(r, task, k) for r in results]
+    s = {"seeds": [r["seed"] for r in results], "runs": len(results),
+         "ms_per_step": float(np.median([r["ms_per_step"] for r in results])),
+         "parameters": results[0]["parameters"],
+         "curves": (np.array(results[0]["curve_steps"]), np.array([r["curve"] for r in results]))}
+    for key in ("first", "hold"):  # censored at the budget
+        done = np.array([m[key] is not None for m in metrics])
+        steps = np.array([m[key] if m[key] is not None else task.budget for m in metrics], dtype=float)
+        s.update({f"{key}_steps": steps, f"{key}_done": done, f"{key}_count": int(done.sum()),
+                  f"median_{key}": float(np.median(steps)),
+                  f"median_{key}_censored": bool(np.median(steps) >= task.budget)})
+    for key in ("auc", "final", "initial"):
+        s[key] = np.array([m[key] for m in metrics])
+        s[f"median_{key}"] = float(np.median(s[key]))
+    return s
+
+
 def compare(s: dict, base: dict) -> dict:
-    """Ratio of median steps and difference of median AUC to ``base``, on shared seeds."""
+    """Ratios of median steps (hold, first hit) and differences of median area and final return
+    to ``base``, on shared seeds, with paired bootstrap intervals."""
     shared = sorted(set(s["seeds"]) & set(base["seeds"]))
     pick = lambda d, key: d[key][[d["seeds"].index(k) for k in shared]]  # noqa: E731
-    a, b = pick(s, "steps"), pick(base, "steps")
     ratio = lambda x, y: np.median(x) / np.median(y)  # noqa: E731
     diff = lambda x, y: np.median(x) - np.median(y)  # noqa: E731
-    au, bu = pick(s, "auc"), pick(base, "auc")
-    return {"ratio": ratio(a, b), "ratio_ci": bootstrap(ratio, a, b),
-            "auc_diff": diff(au, bu), "auc_diff_ci": bootstrap(diff, au, bu), "paired": len(shared)}
+    out = {"paired": len(shared)}
+    for name, key, stat in (("hold_ratio", "hold_steps", ratio), ("first_ratio", "first_steps", ratio),
+                            ("auc_diff", "auc", diff), ("final_diff", "final", diff)):
+        a, b = pick(s, key), pick(base, key)
+        out[name], out[f"{name}_ci"] = float(stat(a, b)), tuple(map(float, bootstrap(stat, a, b)))
+    return out
 
 
-def fmt_steps(s: dict, budget: int) -> str:
-    return f">= {budget}" if s["median_censored"] else f"{s['median_steps']:.0f}"
+def fmt_steps(s: dict, key: str, budget: int) -> str:
+    return f">= {budget}" if s[f"median_{key}_censored"] else f"{s[f'median_{key}']:.0f}"
 
 
-def fmt_ratio(c: dict, s: dict, base: dict) -> str:
-    if s["median_censored"] and base["median_censored"]:
+def fmt_ratio(c: dict, s: dict, base: dict, key: str) -> str:
+    if s[f"median_{key}_censored"] and base[f"median_{key}_censored"]:
         return "n/a (both censored)"
-    mark = ">= " if s["median_censored"] else "<= " if base["median_censored"] else ""
-    lo, hi = c["ratio_ci"]
-    return f"{mark}{c['ratio']:.2f} [{lo:.2f}, {hi:.2f}]"
+    mark = ">= " if s[f"median_{key}_censored"] else "<= " if base[f"median_{key}_censored"] else ""
+    lo, hi = c[f"{key}_ratio_ci"]
+    return f"{mark}{c[f'{key}_ratio']:.2f} [{lo:.2f}, {hi:.2f}]"
 
 
-def summarise(out: Path, tasks: dict[str, Task], variants, quick: bool, suffix: str = "") -> str:
+def fmt_diff(c: dict, key: str) -> str:
+    lo, hi = c[f"{key}_diff_ci"]
+    return f"{c[f'{key}_diff']:+.1f} [{lo:+.1f}, {hi:+.1f}]"
+
+
+def summarise(out: Path, tasks: dict[str, Task], variants, quick: bool, suffix: str = "",
+              k: int = HOLD) -> str:
     lines = [
         "# RL sample efficiency: plain vs equivariant vs augment vs equivariant-matched vs canonical"
         + (" (--quick)" if quick else ""),
         "",
-        "Same hyper-parameters for every variant (tuned on plain). Steps: first evaluation step "
-        "whose mean return reaches the threshold; runs that never do are censored at the budget "
-        "(counted as the budget). Ratio: median steps / plain's median steps, 95 % paired "
-        "bootstrap over seeds (< 1 is better). AUC: mean evaluation return over the budget; "
-        "dAUC: median AUC - plain's (> 0 is better). ms/step: training wall-clock per env step "
+        "Same hyper-parameters for every variant (tuned on plain). Hold: the first evaluation "
+        f"step from which {k} consecutive evaluations (mean returns) are at or above the "
+        "threshold; first hit: the first evaluation step at or above it; a run that never holds "
+        "(reaches) it is censored at the budget (counted as the budget); held / reached: runs "
+        "that do. Ratio: median steps / plain's median steps, 95 % paired bootstrap over seeds "
+        "(< 1 is better). AUC: mean evaluation return over the budget; dAUC: median AUC - "
+        "plain's (> 0 is better). Final: mean of the last three evaluations, median over seeds; "
+        "dFinal: median final - plain's. Step 0: the return before any learning, median over "
+        "seeds. ms/step: training wall-clock per env step "
         "(evaluation excluded), median over seeds, 1 torch thread per run. equivariant-matched: "
         "the equivariant agent at sqrt(|G|) x the hidden widths (about plain's parameters); "
         "plain-wide (a control, where it ran): the plain agent at those widths. canonical: the "
@@ -334,33 +377,36 @@ def summarise(out: Path, tasks: dict[str, Task], variants, quick: bool, suffix: 
         "without the spec's frame field (a finite group's along a seeded random direction; "
         "O(2)'s a seeded random equivariant reference and handedness).",
         "",
-        "| env | variant | reached | median steps | ratio vs plain [95% CI] | median AUC | "
-        "dAUC vs plain [95% CI] | ms/step | params |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| env | variant | held | median steps to hold | hold ratio vs plain [95% CI] | reached | "
+        "median first hit | first-hit ratio vs plain [95% CI] | median AUC | "
+        "dAUC vs plain [95% CI] | median final | dFinal vs plain [95% CI] | median step 0 | "
+        "ms/step | params |",
+        "|" + "---|" * 15,
     ]
     summary, done = {}, 0
     listed = list(variants) + [c for c in CONTROLS if c not in variants]  # controls where they ran
     for env_id, task in tasks.items():
         per = {}
         for v in listed:
-            results = [r for k in range(task.seeds)
-                       if (r := load_result(out, env_id, v, k, task)) is not None]
+            results = [r for seed in range(task.seeds)
+                       if (r := load_result(out, env_id, v, seed, task)) is not None]
             done += len(results) if v in variants else 0
             if results:
-                per[v] = summarise_variant(results, task)
+                per[v] = summarise_variant(results, task, k)
         if not per:
             continue
         summary[env_id] = {}
         for v, s in per.items():
-            row = {k: s[k] for k in ("reached", "runs", "median_steps", "median_censored",
-                                     "median_auc", "ms_per_step", "parameters")}
-            ratio, dauc = "-", "-"
+            row = {"hold_k": k, "held": s["hold_count"], "reached": s["first_count"]}
+            row.update({key: s[key] for key in (
+                "runs", "median_hold", "median_hold_censored", "median_first", "median_first_censored",
+                "median_auc", "median_final", "median_initial", "ms_per_step", "parameters")})
+            hold = first = dauc = dfinal = "-"
             if v != "plain" and "plain" in per:
                 c = compare(s, per["plain"])
-                ratio, lo_hi = fmt_ratio(c, s, per["plain"]), c["auc_diff_ci"]
-                dauc = f"{c['auc_diff']:+.1f} [{lo_hi[0]:+.1f}, {lo_hi[1]:+.1f}]"
-                row.update({k: (list(map(float, c[k])) if isinstance(c[k], tuple) else float(c[k]))
-                            for k in ("ratio", "ratio_ci", "auc_diff", "auc_diff_ci")})
+                hold, first = fmt_ratio(c, s, per["plain"], "hold"), fmt_ratio(c, s, per["plain"], "first")
+                dauc, dfinal = fmt_diff(c, "auc"), fmt_diff(c, "final")
+                row.update({key: list(val) if isinstance(val, tuple) else val for key, val in c.items()})
             summary[env_id][v] = row
             gp = group_path(out, env_id)
             gname = json.loads(gp.read_text()).get("name", "?") if gp.exists() else "?"
@@ -370,8 +416,10 @@ def summarise(out: Path, tasks: dict[str, Task], variants, quick: bool, suffix: 
                 label = f"{v} ({fname})"
             lines.append(
                 f"| {env_id} ({gname}; thr {task.threshold:g}, budget {task.budget}) | {label} | "
-                f"{s['reached']}/{s['runs']} | {fmt_steps(s, task.budget)} | {ratio} | "
-                f"{s['median_auc']:.1f} | {dauc} | {s['ms_per_step']:.2f} | {s['parameters']} |"
+                f"{s['hold_count']}/{s['runs']} | {fmt_steps(s, 'hold', task.budget)} | {hold} | "
+                f"{s['first_count']}/{s['runs']} | {fmt_steps(s, 'first', task.budget)} | {first} | "
+                f"{s['median_auc']:.1f} | {dauc} | {s['median_final']:.1f} | {dfinal} | "
+                f"{s['median_initial']:.1f} | {s['ms_per_step']:.2f} | {s['parameters']} |"
             )
         plot_curves(out / f"curves_{env_id}{suffix}.png", env_id, task, per)
     planned = sum(t.seeds for t in tasks.values()) * len(variants)
@@ -418,11 +466,15 @@ def main(argv=None) -> None:
     ap.add_argument("--jobs", type=int, default=2, help="processes running runs (default 2)")
     ap.add_argument("--out", type=Path, help="output folder (default benchmarks/results/rl_sample_efficiency)")
     ap.add_argument("--summarise", action="store_true", help="only summarise finished runs")
+    ap.add_argument("--hold", type=int, default=HOLD, metavar="K",
+                    help=f"consecutive evaluations at the threshold that hold it (default {HOLD})")
     args = ap.parse_args(argv)
     if args.jobs < 1:
         ap.error(f"--jobs must be >= 1, got {args.jobs}")
     if args.seeds is not None and args.seeds < 1:
         ap.error(f"--seeds must be >= 1, got {args.seeds}")
+    if args.hold < 1:
+        ap.error(f"--hold must be >= 1, got {args.hold}")
     base = QUICK if args.quick else TASKS
     tasks = {e: base[e] for e in args.envs}
     if args.seeds is not None:
@@ -436,12 +488,13 @@ def main(argv=None) -> None:
             if any(v.startswith("canonical") for v in args.variants):
                 frame_group(out, env_id)
         run_all(out, tasks, args.variants, args.jobs)
-    # a selection other than the default table (fewer envs, other variants, more seeds) writes its
-    # own summary files, not over the full table's
-    full = list(args.envs) == list(TASKS) and list(args.variants) == list(VARIANTS) and args.seeds is None
-    suffix = "" if full else "_" + "_".join(
+    # a selection other than the default table (fewer envs, other variants, more seeds, another
+    # hold length) writes its own summary files, not over the full table's
+    selection = list(args.envs) == list(TASKS) and list(args.variants) == list(VARIANTS)
+    suffix = "" if selection and args.seeds is None else "_" + "_".join(
         ["+".join(args.envs), "+".join(args.variants)] + ([f"{args.seeds}seeds"] if args.seeds else []))
-    table = summarise(out, tasks, args.variants, args.quick, suffix)
+    suffix += f"_hold{args.hold}" if args.hold != HOLD else ""
+    table = summarise(out, tasks, args.variants, args.quick, suffix, args.hold)
     print("\n" + table)
     print(f"runs, summary{suffix}.md, summary{suffix}.json and curves_<env>{suffix}.png in {out}")
 

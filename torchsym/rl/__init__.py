@@ -17,8 +17,9 @@ networks are those of :mod:`torchsym.models`.
   network, the plain baselines included, lives in :mod:`torchsym.models`).
 * ``config.py``: :class:`AgentConfig`, the hyper-parameters every agent has.
 * ``sac.py``: :class:`SAC`, :class:`SACConfig`; ``dqn.py``: :class:`DQN`, :class:`DQNConfig`.
-* ``log.py``: the flushed CSV log (:class:`CsvLog`, :func:`read_log`), :func:`steps_to_threshold`,
-  :func:`area_under_curve`.
+* ``log.py``: the flushed CSV log (:class:`CsvLog`, :func:`read_log`) and the figures read off a
+  curve: :func:`steps_to_threshold` (first hit), :func:`steps_to_hold` (``k`` evaluations in a
+  row), :func:`area_under_curve`, :func:`final_return`.
 * ``train.py``: :func:`train`, :class:`TrainResult`, the per-environment :data:`DEFAULTS`.
 
 gymnasium (and mujoco for the MuJoCo tasks) is imported only when :func:`train` makes an
@@ -28,7 +29,15 @@ environment (``pip install 'torchsym[envs]'``).
 from torchsym.rl.augment import Augmenter, augment_batch
 from torchsym.rl.config import AgentConfig
 from torchsym.rl.dqn import DQN, DQNConfig
-from torchsym.rl.log import COLUMNS, CsvLog, area_under_curve, read_log, steps_to_threshold
+from torchsym.rl.log import (
+    COLUMNS,
+    CsvLog,
+    area_under_curve,
+    final_return,
+    read_log,
+    steps_to_hold,
+    steps_to_threshold,
+)
 from torchsym.rl.variants import VARIANTS
 from torchsym.rl.replay import Batch, ReplayBuffer
 from torchsym.rl.rollout import EnvLoop, evaluate
@@ -53,7 +62,9 @@ __all__ = [
     "area_under_curve",
     "augment_batch",
     "evaluate",
+    "final_return",
     "read_log",
+    "steps_to_hold",
     "steps_to_threshold",
     "train",
 ]

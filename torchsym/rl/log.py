@@ -1,4 +1,4 @@
-"""The CSV learning-curve log of a run, and the two figures read off a curve.
+"""The CSV learning-curve log of a run, and the figures read off a curve.
 
 The log is written row by row and flushed after each row, so an interrupted run leaves a
 readable file with every evaluation done so far. Columns (:data:`COLUMNS`):
@@ -21,7 +21,17 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["COLUMNS", "CsvLog", "area_under_curve", "read_log", "steps_to_threshold"]
+from torchsym.rl.config import int_at_least
+
+__all__ = [
+    "COLUMNS",
+    "CsvLog",
+    "area_under_curve",
+    "final_return",
+    "read_log",
+    "steps_to_hold",
+    "steps_to_threshold",
+]
 
 COLUMNS = ("step", "episode", "eval_return", "eval_std", "train_return", "wall_time", "steps_per_s")
 
@@ -79,17 +89,68 @@ def read_log(path: str | Path) -> dict[str, np.ndarray]:
     return {c: np.array([float(r[c]) if r.get(c) else np.nan for r in rows]) for c in COLUMNS}
 
 
+def _curve(steps, returns):
+    steps, returns = np.asarray(steps), np.asarray(returns, dtype=float)
+    if steps.ndim != 1 or steps.shape != returns.shape:
+        raise ValueError(f"steps and returns must be 1-D of the same length, got shapes "
+                         f"{steps.shape} and {returns.shape}")
+    return steps, returns
+
+
 def steps_to_threshold(steps, returns, threshold: float) -> int | None:
     """First ``step`` whose evaluation return reaches ``threshold``; ``None`` if none does.
+
+    One lucky evaluation counts: :func:`steps_to_hold` asks for the threshold to be kept.
 
     Args:
         steps: ``(E,)`` evaluation steps, increasing.
         returns: ``(E,)`` evaluation returns.
         threshold: the return to reach (``>=``).
     """
-    steps, returns = np.asarray(steps), np.asarray(returns, dtype=float)
-    hit = np.nonzero(returns >= threshold)[0]
-    return int(steps[hit[0]]) if hit.size else None
+    return steps_to_hold(steps, returns, threshold, k=1)
+
+
+def steps_to_hold(steps, returns, threshold: float, k: int = 3) -> int | None:
+    """First ``step`` from which ``k`` consecutive evaluations (it the first) reach
+    ``threshold``; ``None`` if no ``k`` do.
+
+    The step reported is where the held stretch starts, so ``k=1`` is
+    :func:`steps_to_threshold`. Fewer than ``k`` evaluations at or above the threshold at the
+    end of the curve do not count: the curve ends before they are held.
+
+    >>> steps_to_hold([0, 1, 2, 3, 4, 5], [0, 9, 2, 9, 9, 9], 9)
+    3
+    >>> steps_to_hold([0, 1, 2, 3], [0, 9, 2, 9], 9) is None
+    True
+
+    Args:
+        steps: ``(E,)`` evaluation steps, increasing.
+        returns: ``(E,)`` evaluation returns (NaN never reaches the threshold).
+        threshold: the return to reach (``>=``).
+        k: how many consecutive evaluations, an int ``>= 1``.
+    """
+    k = int_at_least(k, "k", 1)
+    steps, returns = _curve(steps, returns)
+    above = (returns >= threshold).astype(int)
+    if above.size < k:
+        return None
+    held = np.convolve(above, np.ones(k, dtype=int), mode="valid") == k  # windows [i, i + k)
+    start = np.nonzero(held)[0]
+    return int(steps[start[0]]) if start.size else None
+
+
+def final_return(returns, last: int = 3) -> float:
+    """Mean of the last ``last`` evaluation returns (all of them if the curve is shorter).
+
+    Args:
+        returns: ``(E,)`` evaluation returns, ``E >= 1``.
+        last: how many evaluations, an int ``>= 1``.
+    """
+    last = int_at_least(last, "last", 1)
+    returns = np.asarray(returns, dtype=float)
+    if returns.ndim != 1 or returns.size == 0:
+        raise ValueError(f"returns must be a non-empty 1-D curve, got shape {returns.shape}")
+    return float(returns[-last:].mean())
 
 
 def area_under_curve(steps, returns, budget: int) -> float:

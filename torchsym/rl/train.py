@@ -13,6 +13,7 @@ augmentation generators, the exploration generator, the first ``env.reset`` and
 Example:
     >>> result = train("CartPole-v1", "equivariant", steps=20_000, progress=False)  # doctest: +SKIP
     >>> result.steps_to_threshold(475)  # doctest: +SKIP
+    >>> result.metrics(475)  # first hit, hold, area, final and step-0 returns  # doctest: +SKIP
 """
 
 from __future__ import annotations
@@ -31,7 +32,13 @@ from torchsym.groups.group import Group
 from torchsym.models import frame_for
 from torchsym.rl.config import int_at_least as _int
 from torchsym.rl.dqn import DQN, DQNConfig
-from torchsym.rl.log import CsvLog, area_under_curve, steps_to_threshold
+from torchsym.rl.log import (
+    CsvLog,
+    area_under_curve,
+    final_return,
+    steps_to_hold,
+    steps_to_threshold,
+)
 from torchsym.rl.variants import VARIANTS
 from torchsym.rl.replay import ReplayBuffer
 from torchsym.rl.rollout import EnvLoop, evaluate
@@ -97,9 +104,39 @@ class TrainResult:
         """First evaluation step whose return is ``>= threshold``; ``None`` if never."""
         return steps_to_threshold(self.steps, self.eval_returns, threshold)
 
+    def steps_to_hold(self, threshold: float, k: int = 3) -> int | None:
+        """First evaluation step from which ``k`` consecutive returns are ``>= threshold``;
+        ``None`` if never (:func:`torchsym.rl.steps_to_hold`)."""
+        return steps_to_hold(self.steps, self.eval_returns, threshold, k)
+
     def auc(self, budget: int | None = None) -> float:
         """Mean evaluation return over ``[0, budget]`` (default: the whole run)."""
         return area_under_curve(self.steps, self.eval_returns, budget or self.config["steps"])
+
+    def final_return(self, last: int = 3) -> float:
+        """Mean return of the last ``last`` evaluations (:func:`torchsym.rl.final_return`)."""
+        return final_return(self.eval_returns, last)
+
+    @property
+    def initial_return(self) -> float:
+        """The evaluation return at step 0, before any learning."""
+        if len(self.steps) == 0 or self.steps[0] != 0:
+            raise ValueError("the curve has no evaluation at step 0")
+        return float(self.eval_returns[0])
+
+    def metrics(self, threshold: float, k: int = 3, budget: int | None = None) -> dict:
+        """The run's figures at ``threshold``: ``steps_to_threshold`` (first hit),
+        ``steps_to_hold`` (``k`` consecutive evaluations), ``auc`` (over ``budget``, default
+        the whole run), ``final_return`` (mean of the last three evaluations) and
+        ``initial_return`` (at step 0)."""
+        return {
+            "steps_to_threshold": self.steps_to_threshold(threshold),
+            "steps_to_hold": self.steps_to_hold(threshold, k),
+            "hold_k": int(k),
+            "auc": self.auc(budget),
+            "final_return": self.final_return(),
+            "initial_return": self.initial_return,
+        }
 
 
 # ----------------------------------------------------------------------------- validation

@@ -152,7 +152,7 @@ def describe_matrix(m: torch.Tensor, atol: float = 1e-6) -> dict:
     sign-normalised axis), in ``[0, pi)`` for 2-D mirror lines (the line's angle), and 0 for 3-D
     reflections.
     """
-    # plain Python floats: a dozen tiny tensor ops cost ~70 us here, and groups describe every element
+    # plain Python floats: a dozen tiny tensor ops cost more than the arithmetic, and groups describe every element
     rows = torch.as_tensor(m, dtype=torch.float64).cpu().tolist()
     d = len(rows)
     det = mat_det(rows)

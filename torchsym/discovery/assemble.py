@@ -86,7 +86,7 @@ def _coset_representative(axis: torch.Tensor, image: float, det: float) -> torch
     """
     if det > 0 and image > 0:
         return None
-    # plain floats: these few 3-vector operations as tensor calls cost ~0.1 ms
+    # plain floats: for these few 3-vector operations tensor calls would cost more than the arithmetic
     if det < 0 and image < 0:
         n, sign = axis.tolist(), -1.0  # the mirror across the plane normal to the axis
     else:  # a half-turn about e, or the mirror across the plane of axis and axis x e

@@ -168,8 +168,8 @@ class FrameFit:
 
 def _hull(points: torch.Tensor) -> np.ndarray | None:
     """The vertices of the convex hull of ``points`` (``None`` when it is flat: no volume)."""
-    # imported here: scipy.spatial costs about half a second, which every `import torchsym`
-    # would pay for a fit that only the calibrated mode's finite and 3-D groups run
+    # imported here: scipy.spatial's import is a large share of a first call, which every
+    # `import torchsym` would pay for a fit that only the calibrated mode's finite and 3-D groups run
     from scipy.spatial import ConvexHull, QhullError  # noqa: PLC0415
 
     p = points.detach().cpu().numpy()
@@ -374,8 +374,8 @@ def f_quantile(p: float, d1: float, d2: float) -> float:
 
     ``x = d1 F / (d1 F + d2)`` is Beta(d1/2, d2/2); its upper tail is integrated numerically
     (Simpson, in ``u = 1 - x`` where the density is smooth for the tails asked for here) and
-    the quantile found by bisection. Written here because ``scipy.stats`` costs about 1.5 s to
-    import, more than a whole 2-D discovery.
+    the quantile found by bisection. Written here because importing ``scipy.stats`` takes longer
+    than a whole 2-D discovery.
     """
     a, b = d1 / 2, d2 / 2
     log_beta = math.lgamma(a) + math.lgamma(b) - math.lgamma(a + b)

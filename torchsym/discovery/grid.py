@@ -39,16 +39,17 @@ __all__ = ["BallGrid", "Columns", "RadiusGrid", "MISS", "MAYBE", "HIT"]
 MISS, MAYBE, HIT = 0, 1, 2
 """The states :meth:`BallGrid.classify` returns."""
 
-# lookup cells of side epsilon / (m sqrt d), the finest m whose grid is small enough: m = 3 ran
-# fastest on 7500 to 1e6 points (benchmarks/discovery_speed.py), 2 and 4 up to 2x slower; but
-# building a grid of far more cells than points costs more than the lookups save
+# lookup cells of side epsilon / (m sqrt d), the finest m whose grid is small enough: finer cells
+# settle more lookups without a distance, coarser ones build faster, and m = 3 is the balance
+# benchmarks/discovery_speed.py finds; building a grid of far more cells than points costs more
+# than the lookups save
 _RESOLUTIONS = (3, 2, 1)
 _MAX_CELLS = {3: 1 << 22, 2: 1 << 22, 1: 1 << 24}
 _CELLS_PER_POINT = 64
 _COLUMNS_PER_POINT = 16  # beyond it the column index bisects instead of keeping a slice table
 _SPLIT_LOADS = (6000, 50000)  # points in a query's box above which the column index splits its columns by 2, 3
-# (exact membership of 24 000 images, interleaved: split 1 best on 7500 points (loads 270 and 2200) and 1e5
-# (3600; 2: 1.15x slower), 2 best on 3e5 (11 000: 1.17x faster than 1) and 1e6 (36 000: 1.8x; 3 the same)
+# (a split column costs a second bisection per query and saves scanning the part of the box it cuts
+# away: it pays only once a box holds thousands of points, i.e. on buffers of several 1e5 points)
 
 
 def _lattice_min(f: torch.Tensor, weights: dict[int, int], far: int) -> torch.Tensor:
@@ -58,7 +59,7 @@ def _lattice_min(f: torch.Tensor, weights: dict[int, int], far: int) -> torch.Te
     weight fits ``f``'s small integer dtype.
 
     Each pass shifts the flattened (contiguous) lattice by ``k`` times the axis's stride: one
-    contiguous range per offset, 1.3-2x faster than the strided ranges of the innermost axes. A
+    contiguous range per offset, which reads faster than the strided ranges of the innermost axes. A
     shift past the end of an axis reads the neighbouring row's far end, so ``f`` must hold
     ``far`` in its outer ``max(|k|)`` layers on every side (the lookup grid's empty margins): the
     passes along the other axes keep them ``far``, and ``far`` plus a weight never wins a minimum.
@@ -132,7 +133,7 @@ class BallGrid:
         dims = shape.tolist()
         strides = [math.prod(dims[i + 1 :]) for i in range(d)]
         occ = torch.full(dims, far, dtype=dtype, device=buffer.device)
-        occ.view(-1).index_fill_(0, _flat_index(coords.unbind(1), strides), 0)  # (tuple index: 0.2 ms here)
+        occ.view(-1).index_fill_(0, _flat_index(coords.unbind(1), strides), 0)  # (a flat index: one kernel, not a tuple index's gather)
         span = range(-reach, reach + 1)
         sure = _lattice_min(occ, {k: (abs(k) + 1) ** 2 for k in span
                                   if (abs(k) + 1) ** 2 <= sure_bound}, far) <= int(sure_bound)
@@ -272,7 +273,7 @@ class Columns:
         # slabs by table, not bisection: each column's z range cut into `buckets` equal slices,
         # start[c * buckets + s] = the first sorted point of column c at or above slice s. A slab
         # then reads whole slices (a few points more than it needs, about a quarter at each end)
-        # with two lookups (torch's searchsorted cost ~40 ns a query here); the points need only
+        # with two lookups (instead of a bisection per query); the points need only
         # be sorted by (column, slice), an integer radix sort
         # (a reach tiny next to the extent makes far more columns than points: bisection then,
         # on the points sorted by column and z)

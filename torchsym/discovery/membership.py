@@ -108,7 +108,7 @@ def segment_pairs(owner: torch.Tensor, lo: torch.Tensor, lengths: torch.Tensor, 
 
 def _expand(owner, lo, ln, ends, total, reuse):
     """One chunk of :func:`segment_pairs` (``ends``: the segments' cumulative lengths in it)."""
-    if not reuse:  # output_size given: repeat_interleave is ~2.5x slower here when it must find it
+    if not reuse:  # output_size given: repeat_interleave otherwise sums the lengths first (a sync on CUDA)
         return (owner.repeat_interleave(ln, output_size=total),
                 torch.repeat_interleave(lo - (ends - ln), ln, output_size=total) + torch.arange(total, device=lo.device))
     # each pair's segment = how many segments end at or before it: marks at the ends, summed
@@ -124,7 +124,7 @@ def _expand(owner, lo, ln, ends, total, reuse):
 
 def sort_keys(keys: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """``torch.sort(keys)`` (values and order) of a 1-D tensor; on the CPU through numpy's
-    introsort, 3-4x faster than torch's there from 7500 to 1e6 keys (ties in either order)."""
+    introsort, which beats torch's CPU sort at the sizes discovery sorts (ties in either order)."""
     if keys.device.type != "cpu":
         return torch.sort(keys)
     order = torch.from_numpy(np.argsort(keys.detach().numpy()))
@@ -147,8 +147,8 @@ def sort_small(ids: torch.Tensor) -> torch.Tensor:
 
 def sort_ids(ids: torch.Tensor, size: int) -> torch.Tensor:
     """The order sorting the integer ``ids`` (each ``< size``) of a 1-D tensor, ties in any order;
-    on the CPU by numpy's radix sort over 16-bit digits (one or two passes: 8x faster than a
-    quicksort of the same keys as floats on 7500 points)."""
+    on the CPU by numpy's radix sort over 16-bit digits (one or two linear passes instead of a
+    comparison sort of the same keys as floats)."""
     if size <= 1 << 16:
         return sort_small(ids)
     if ids.device.type != "cpu":

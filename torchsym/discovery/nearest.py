@@ -4,8 +4,8 @@ Candidates come from :class:`~torchsym.discovery.grid.Columns` within ``reach = 
 a point beyond that is at scaled distance above ``reach / max(scale) = 1``, so a query whose
 best candidate is nearer than that has its exact nearest point; the others (misses, at most a
 few tenths of the tests of a candidate worth refining) are answered by a full scan. Refinement
-asks this of every test at every step: on a calibrated fold of the 7500-point half-ball (3750
-reference points, 512 tests) it takes 2.2 ms against the scan's 4.2 ms.
+asks this of every test at every step, so it must beat the scan: the columns settle most tests
+from a few candidates each.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from .membership import nearest_scan
 
 __all__ = ["ScaledNearest"]
 
-_REACH = 1.0  # in units of the largest scale (2: 5.5 ms against 2.2 ms in the case above)
+_REACH = 1.0  # in units of the largest scale: the least reach that makes a hit exact (more adds candidates)
 
 
 class ScaledNearest:

@@ -46,7 +46,7 @@ def _axis_rotations(increment: float, count: int, device: str) -> torch.Tensor:
 
 def _own(description: dict) -> dict:
     """A copy of a cached description that a report may hold (and a user change): its axis
-    list copied too (copy.deepcopy cost 55 us a call)."""
+    list copied too (what copy.deepcopy would do, without its generic traversal)."""
     axis = description["axis"]
     return {**description, "axis": None if axis is None else list(axis)}
 
@@ -107,7 +107,7 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
     # reflections over each coordinate axis (2-D) / plane (3-D): negate one coordinate
     flips, described = _coordinate_flips(d)
     tests = torch.stack([draw() for _ in range(d)])  # fresh draws per candidate, (d, T, d)
-    moved = torch.matmul(tests.to(dtype), flips.to(dtype).to(pts.device).transpose(1, 2))  # (einsum: 0.1 ms more)
+    moved = torch.matmul(tests.to(dtype), flips.to(dtype).to(pts.device).transpose(1, 2))  # (matmul: einsum adds a dispatch)
     conf = within(moved).double().mean(dim=1)  # outside inference mode: the report keeps it
     names = (["reflection over the y-axis (x -> -x)", "reflection over the x-axis (y -> -y)"] if d == 2 else
              ["reflection over plane yoz (x -> -x)", "reflection over plane xoz (y -> -y)",
@@ -130,7 +130,7 @@ def paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed) -> Symmet
     reps, conts = representatives(results)
     mats = torch.stack([m for m, _, _ in reps]) if reps else torch.zeros(0, d, d, dtype=torch.float64)
     confs = torch.tensor([c for _, c, _ in reps], dtype=torch.float64)
-    # a call of `test` on 500 points costs mostly its fixed overhead (~0.5 ms): verify a trial
+    # a call of `test` on 500 points costs mostly its fixed overhead: verify a trial
     # group's elements in one call where they are few
     group = assemble_group(d, mats, confs, conts[0][1] if conts else None, test, thr, atol=max(inc, 1e-3),
                            strict=True, batch=64)

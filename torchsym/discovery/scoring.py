@@ -59,7 +59,7 @@ def grid_families(fams: list[Family], tests, buffer, grid, increment, count, rot
     with torch.inference_mode():
         hits = _grid_hits(fams, tests, buffer, grid, increment, count, rotations)
     # every family's at once: hits.mean, exactly (counted in int32 on the bytes: a bool sum
-    # promotes the whole block to int64 first, 1.8x slower here, with page faults to match)
+    # promotes the whole block to int64 first, eight times the memory)
     conf = (hits.view(torch.uint8).sum(1, dtype=torch.int32).double() / hits.shape[1]).cpu()
     return [family_result(f, None, increment, count, rotations[i] @ f.pre, conf[i]) for i, f in enumerate(fams)]
 
@@ -67,7 +67,7 @@ def grid_families(fams: list[Family], tests, buffer, grid, increment, count, rot
 def _grid_hits(fams, tests, buffer, grid, increment, count, rotations) -> torch.Tensor:
     """:func:`grid_families`' ``(F, T, count)`` hits."""
     pre = torch.stack([t @ f.pre.to(t.dtype).T for f, t in zip(fams, tests)])
-    # family by family: one batched lookup ran 1.2x slower here (its temporaries are 3x larger)
+    # family by family: one batched lookup's temporaries would be several times larger
     state = torch.empty(len(fams), pre.shape[1], count, dtype=torch.uint8, device=pre.device)  # (F, T, count)
     for i, (r, p) in enumerate(zip(rotations, pre)):
         grid.classify_images(r, p, into=state[i])

@@ -1,9 +1,9 @@
 """Scratch tensors that the hot loops reuse from call to call (per thread), on the CPU.
 
-A fresh tensor of a megabyte or so costs a page fault per 4 KiB page on these machines (glibc
-hands large blocks back to the system when they are freed, and maps them again on the next
-request): the sweep's ~20 temporaries per chunk of pairs cost 1 300 faults, about 2 ms, in every
-paper-mode call on the benchmark buffer. Reusing the same buffers keeps their pages mapped.
+A fresh tensor of a megabyte or so costs a page fault per 4 KiB page (glibc hands large blocks
+back to the system when they are freed, and maps them again on the next request), and the sweep
+makes about twenty such temporaries per chunk of pairs, in every call. Reusing the same buffers
+keeps their pages mapped.
 
 Rules for callers: a scratch tensor is valid until the next request under the same name in the
 same thread, so it must never be returned, stored, or requested twice under one name while in

@@ -43,10 +43,9 @@ from .scratch import ones, scratch
 __all__ = ["sweep_hits", "sweep_axes", "angle_grid"]
 
 _CHUNK = 1 << 17  # pairs per chunk of the accumulation: its ~30 temporaries of a chunk's size stay
-# small enough to be reused (fresh large tensors page-fault here) and large enough for torch's
-# two threads (1.16x faster than one chunk on the dense benchmark buffer, 290 000 pairs); 2^17
-# rather than 2^16 keeps the benchmark buffer's 98 000 pairs in one chunk (its call 1.05x faster,
-# the dense buffer's 1.01x)
+# small enough to be reused (fresh large tensors page-fault, see scratch.py) and large enough for
+# torch's threads to share; 2^17 rather than 2^16 keeps a 2-D benchmark buffer's pairs (about
+# 1e5) in one chunk
 _SLICES, _MIN_SLICES = 1024, 128  # azimuth slices per cell of the windowed sweep's slice table
 _DENSE = 100  # estimated points per eps-cell window above which eps / 2 cells pay (the estimate
 # runs 3-4x the pairs formed: 25 and 150 on the 7500-point half-balls of radius 0.5 and 0.25)
@@ -152,7 +151,8 @@ def sweep_axes(
             order, lo, hi, owner = _all_segments(a, b, eps_max, axes is None, t)
         else:
             order, lo, hi, owner = _windowed_segments(a, b, eps_max, axes is None, flat_need, increment, count, t)
-        # (index_select rather than tensor indexing throughout: 2-4x faster for these gathers)
+        # (index_select rather than tensor indexing throughout: a plain gather, without the
+        # advanced-indexing machinery)
         b_rows = torch.stack(b).reshape(3, -1).index_select(1, order)
         part = _accumulate(a_rows, b_rows, None if r is None else r.repeat(k).index_select(0, order), eps_max,
                            lo, hi, owner, increment, count)
@@ -255,8 +255,7 @@ def _windowed_segments(a, b, eps_max, planar, need, increment, count, per_axis):
     k = b[0].shape[0]
     slices = min(_SLICES, 65535 // block)
     if slices >= _MIN_SLICES:
-        # a slice table instead of two bisections (torch's searchsorted costs ~40 ns a query
-        # here): the points sorted by (cell, azimuth slice), each window reads its cell's slices
+        # a slice table instead of two bisections per window (two lookups, no search): the points sorted by (cell, azimuth slice), each window reads its cell's slices
         # from the one holding its start to the one holding its end (a few points too many,
         # whose arcs are exact: they add no hit where none is). Slice ids fit 16 bits within an
         # axis's block of cells, which numpy sorts by radix, block by block.
@@ -384,7 +383,7 @@ def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):
         cos_a.nan_to_num_(nan=-2.0, posinf=2.0, neginf=-2.0)
         whole = torch.le(cos_a, -1, out=scratch("whole", m, torch.bool, device))
         # half-width in grid steps; negative for a pair with no arc (cos > 1), which then ends
-        # with an empty range below (torch.where is several times slower than arithmetic here)
+        # with an empty range below (arithmetic, not torch.where: one fewer full-size temporary)
         beyond = torch.sub(cos_a, 1, out=work).clamp_min_(0)
         half = cos_a.clamp_(-1.0, 1.0).acos_().div_(increment).sub_(beyond)
         # branch-free: each pair adds one range [k0, k1) of slots on a doubled circle (folded
@@ -407,7 +406,7 @@ def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):
         one = ones(m, torch.int32, device)
         diff.index_add_(0, k0, one)
         diff.index_add_(0, k1, one, alpha=-1)
-    # in place, int32: torch promotes an int32 cumsum to int64 (~30x slower here), and a fresh output costs more
+    # in place, int32: torch promotes an int32 cumsum with a fresh output to int64 (twice the memory, a slower kernel)
     run = diff.view(n_tests, width).cumsum_(1)
     head = run[:, :count].add_(run[:, count : 2 * count])  # folded in place: no 0.7 MB temporary to fault
     return head > 0

@@ -444,7 +444,7 @@ class EquivariantLinear(nn.Module):
     def _expand(self, params: list[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         """``(weight (out, in), bias (out,) or empty)`` from the coefficient tensors."""
         single = self._single
-        if single is not None:  # one block and its bias: the loops below cost ~10 us a call
+        if single is not None:  # one block and its bias: the loops below are most of a small layer's call
             form, name, in_size, bias_name = single
             w = self._block(params[0], form, name, in_size)
             return w, (params[1] @ internals.buffer_dict(self)[bias_name]).view(-1) if bias_name else self._anchor.new_zeros(0)

@@ -383,7 +383,7 @@ def _accumulate(a, b, rad, eps_max, lo, hi, owner, increment, count):
         cos_a.nan_to_num_(nan=-2.0, posinf=2.0, neginf=-2.0)
         whole = torch.le(cos_a, -1, out=scratch("whole", m, torch.bool, device))
         # half-width in grid steps; negative for a pair with no arc (cos > 1), which then ends
-        # with an empty range below (arithmetic, not torch.where: one fewer full-size temporary)
+        # with an empty range below (arithmetic rather than torch.where, the slower of the two here)
         beyond = torch.sub(cos_a, 1, out=work).clamp_min_(0)
         half = cos_a.clamp_(-1.0, 1.0).acos_().div_(increment).sub_(beyond)
         # branch-free: each pair adds one range [k0, k1) of slots on a doubled circle (folded

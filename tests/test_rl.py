@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import copy
+import importlib.util
 import json
 import math
+import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -27,9 +30,12 @@ from torchsym.rl import (
     EnvLoop,
     ReplayBuffer,
     SACConfig,
+    TrainResult,
     area_under_curve,
     augment_batch,
+    final_return,
     read_log,
+    steps_to_hold,
     steps_to_threshold,
     train,
 )
@@ -320,6 +326,110 @@ def test_steps_to_threshold_and_area():
     assert steps_to_threshold(steps, returns, 11.0) is None
     assert area_under_curve(steps, returns, 300) == pytest.approx((2.5 + 7.5 + 10) * 100 / 300)
     assert area_under_curve(steps, returns, 600) == pytest.approx((2000 + 3000) / 600)
+
+
+def test_steps_to_hold_asks_for_k_evaluations_in_a_row():
+    steps = np.arange(0, 800, 100)
+    returns = np.array([0.0, 10.0, 3.0, 10.0, 12.0, 4.0, 10.0, 10.0])  # hits at 100, 300-400, 600-700
+    assert steps_to_threshold(steps, returns, 10.0) == 100  # one lucky evaluation
+    assert steps_to_hold(steps, returns, 10.0, k=1) == 100  # k = 1 is the first hit
+    assert steps_to_hold(steps, returns, 10.0, k=2) == 300  # the start of the held stretch
+    # three in a row never happen: 600-700 is cut off by the end of the curve
+    assert steps_to_hold(steps, returns, 10.0) is None
+    # one more evaluation at or above it completes the stretch
+    assert steps_to_hold(np.arange(0, 900, 100), np.r_[returns, 11.0], 10.0) == 600
+    assert steps_to_hold([0, 100], [10.0, 10.0], 10.0, k=3) is None  # shorter than k
+    assert steps_to_hold([0, 100, 200], [10.0, np.nan, 10.0], 10.0, k=1) == 0
+    assert steps_to_hold([0, 100, 200], [10.0, np.nan, 10.0], 10.0, k=2) is None  # NaN misses
+    for k in (0, -1, 2.0, True, "3"):
+        with pytest.raises(ValueError, match="k must be"):
+            steps_to_hold(steps, returns, 10.0, k=k)
+    with pytest.raises(ValueError, match="steps and returns"):
+        steps_to_hold(steps, returns[:-1], 10.0)
+
+
+def test_final_return_is_the_mean_of_the_last_evaluations():
+    assert final_return([0.0, 1.0, 5.0, 6.0, 10.0]) == pytest.approx(7.0)
+    assert final_return([0.0, 1.0, 5.0, 6.0, 10.0], last=1) == 10.0
+    assert final_return([4.0, 8.0]) == pytest.approx(6.0)  # fewer than three: all of them
+    with pytest.raises(ValueError, match="last must be"):
+        final_return([1.0, 2.0], last=0)
+    with pytest.raises(ValueError, match="returns must be"):
+        final_return([])
+
+
+def test_train_result_reports_every_figure_of_its_curve():
+    steps, returns = np.arange(0, 600, 100), np.array([40.0, 100.0, 20.0, 100.0, 100.0, 100.0])
+    r = TrainResult(steps=steps, eval_returns=returns, rows=[], config={"steps": 500},
+                    wall_time=1.0, train_time=1.0)
+    assert r.metrics(100.0) == {
+        "steps_to_threshold": 100, "steps_to_hold": 300, "hold_k": 3,
+        "auc": pytest.approx((70 + 60 + 60 + 100 + 100) / 5), "final_return": 100.0,
+        "initial_return": 40.0,
+    }
+    assert r.metrics(100.0, k=4)["steps_to_hold"] is None
+    assert r.metrics(100.0, budget=200)["auc"] == pytest.approx((70 + 60) / 2)
+    assert r.steps_to_hold(100.0, k=2) == 300 and r.final_return(last=2) == 100.0
+    with pytest.raises(ValueError, match="k must be"):
+        r.metrics(100.0, k=0)
+    with pytest.raises(ValueError, match="step 0"):
+        _ = TrainResult(steps=steps[1:], eval_returns=returns[1:], rows=[], config={"steps": 500},
+                        wall_time=1.0, train_time=1.0).initial_return
+
+
+ROOT = Path(__file__).resolve().parents[1]
+RL_RESULTS = ROOT / "benchmarks" / "results" / "rl_sample_efficiency"
+
+
+def _benchmark():
+    spec = importlib.util.spec_from_file_location(
+        "rl_sample_efficiency", ROOT / "benchmarks" / "rl_sample_efficiency.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # its dataclasses look their module up
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _table(text: str) -> list[str]:
+    return [line for line in text.splitlines() if line.startswith("|")]
+
+
+def test_the_committed_rl_table_rebuilds_from_the_committed_runs(tmp_path, monkeypatch):
+    bench = _benchmark()
+
+    def no_training(*args, **kwargs):
+        raise AssertionError("--summarise must not train")
+
+    for name in ("run_one", "run_all", "benchmark_group", "frame_group"):
+        monkeypatch.setattr(bench, name, no_training)
+    monkeypatch.setattr("torchsym.rl.train", no_training)
+    monkeypatch.setattr(bench, "plot_curves", lambda *args, **kwargs: None)
+    for name in ("runs", "groups"):  # the committed runs, read in place
+        (tmp_path / name).symlink_to(RL_RESULTS / name, target_is_directory=True)
+    bench.main(["--summarise", "--out", str(tmp_path)])
+    table = (tmp_path / "summary.md").read_text()
+    assert table == (RL_RESULTS / "summary.md").read_text()  # the committed summary is current
+    assert "hold ratio vs plain" in table and "first-hit ratio vs plain" in table
+    assert "Partial" not in table  # every planned run has finished
+    rows = _table(table)
+    # and BENCHMARKS.md shows that table
+    text = (ROOT / "BENCHMARKS.md").read_text()
+    shown = text[text.index("<!-- rl-table:start -->"):text.index("<!-- rl-table:end -->")]
+    assert _table(shown) == rows
+    # each figure is read off the run's curve: one run checked by hand
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    run = json.loads((RL_RESULTS / "runs" / "CartPole-v1" / "plain" / "seed0" / "result.json").read_text())
+    curve = np.array(run["curve"])
+    assert steps_to_threshold(run["curve_steps"], curve, 475) == run["steps_to_threshold"]
+    assert summary["CartPole-v1"]["plain"]["runs"] == 20 and summary["CartPole-v1"]["plain"]["hold_k"] == 3
+    log = read_log(RL_RESULTS / "runs" / "CartPole-v1" / "plain" / "seed0" / "log.csv")
+    np.testing.assert_allclose(log["eval_return"], curve, rtol=1e-5)  # result.json's = log.csv's
+
+
+def test_the_rl_benchmark_rejects_a_hold_below_one(capsys):
+    with pytest.raises(SystemExit):
+        _benchmark().main(["--summarise", "--hold", "0"])
+    assert "--hold must be >= 1" in capsys.readouterr().err
 
 
 # ----------------------------------------------------------------------------- train

@@ -14,14 +14,8 @@ import math
 import torch
 
 from torchsym.groups.matrices import DTYPE
-from torchsym.transforms import (
-    describe_matrix,
-    reflection_2d,
-    reflection_3d,
-    rotation_2d,
-    rotation_3d,
-    rotoreflection_3d,
-)
+from torchsym.transforms import describe_matrix, reflection_2d, reflection_3d
+from torchsym.transforms import rotation_2d, rotation_3d, rotoreflection_3d
 
 
 def snap_angle(theta: float, atol: float, max_order: int) -> tuple[float, bool]:

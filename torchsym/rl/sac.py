@@ -217,6 +217,7 @@ class SAC(AgentBase):
         alpha_loss.backward()
         self.alpha_opt.step()
 
-        with torch.no_grad():
-            torch._foreach_lerp_(self._target_params, self._critic_params, self.config.tau)
+        with torch.no_grad():  # polyak average, one lerp per tensor (the fused form is private torch API)
+            for target, online in zip(self._target_params, self._critic_params):
+                target.lerp_(online, self.config.tau)
         return {"q_loss": q_loss.detach(), "pi_loss": pi_loss.detach(), "alpha": alpha}

@@ -15,6 +15,7 @@ import warnings
 import numpy as np
 import torch
 
+from .._progress import progress_bar
 from .buffer import coverage_subsample
 from .effectors import _as_effector, get_effector
 
@@ -246,10 +247,7 @@ def collect(env_id: str, buffer_size: int, *, steps: int = 5, seed: int = 0, num
 
 
 def _bar(total, progress, env_id):
-    from tqdm.auto import tqdm
-
-    return tqdm(total=total, disable=not progress, desc=f"exploring {env_id}", unit="pt",
-                leave=False)
+    return progress_bar(total=total, progress=progress, desc=f"exploring {env_id}", unit="pt", leave=False)
 
 
 def _collect_single(env_id, eff, target, steps, seed, progress, max_steps, env_kwargs):

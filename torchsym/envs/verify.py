@@ -30,6 +30,7 @@ import numpy as np
 import torch
 
 from torchsym._io import atomic_write, atomic_write_text
+from torchsym._progress import progress_bar
 from torchsym.groups.group import Group
 from torchsym.transforms import element_label
 
@@ -291,10 +292,8 @@ def verify(
         states = _sample_states(env, sim, rng, num_states, warmup, seed)
         plans = [[env.action_space.sample() for _ in range(horizon)] for _ in states]
         refs = [_rollout(sim, s, p) for s, p in zip(states, plans)]
-        from tqdm.auto import tqdm
-
         checks = []
-        bar = tqdm(range(group.order), desc=f"verify {env_id}", disable=not progress, leave=False)
+        bar = progress_bar(range(group.order), progress=progress, desc=f"verify {env_id}", leave=False)
         for k in bar:
             g = group.elements[k]
             errs = np.full((num_states, horizon), np.nan)

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from torchsym._progress import progress_bar
 from torchsym.groups.group import Group
 from torchsym.models import frame_for
 from torchsym.rl.config import int_at_least as _int
@@ -395,8 +396,6 @@ def _make_agent(variant, env, spec, obs_rep, act_rep, cfg, seed, frame=None):
 
 def _loop(env, eval_env, agent, config: dict, cfg, out: Path | None, progress: bool) -> TrainResult:
     """Act, store, update; evaluate every ``eval_every`` steps into the log."""
-    from tqdm.auto import tqdm
-
     steps, seed, eval_every = config["steps"], config["seed"], config["eval_every"]
     buffer = ReplayBuffer(cfg.buffer_size, env.observation_space.shape[0],
                           None if config["algorithm"] == "DQN" else env.action_space.shape[0],
@@ -414,8 +413,8 @@ def _loop(env, eval_env, agent, config: dict, cfg, out: Path | None, progress: b
                 net.train()
 
     log = CsvLog(out / "log.csv" if out is not None else None)
-    bar = tqdm(total=steps, disable=not progress, leave=False,
-               desc=f"{config['env_id']} {config['agent']} seed={seed}")
+    bar = progress_bar(total=steps, progress=progress, leave=False,
+                       desc=f"{config['env_id']} {config['agent']} seed={seed}")
     start, cpu_start = time.perf_counter(), time.process_time()
     eval_time, eval_cpu, recent, last_t, last_step = 0.0, 0.0, [], start, 0
     try:

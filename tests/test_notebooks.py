@@ -25,8 +25,8 @@ WRITES = {
                                  "calibrated_fetchpush.png", "kinematic_fetchpush.png"},
     "layer_library.ipynb": set(),
 }
-# committed with the outputs of a full-budget run (read on GitHub without running them)
-WITH_OUTPUTS = ("discovery_tour.ipynb", "paper_environments.ipynb", "layer_library.ipynb")
+# committed with the outputs of a default-budget run (read on GitHub without running them): all of them
+WITH_OUTPUTS = ("discovery_tour.ipynb", "paper_environments.ipynb", "layer_library.ipynb", "reacher_pipeline.ipynb")
 MAX_BYTES = 1_500_000
 
 

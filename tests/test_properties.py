@@ -111,3 +111,67 @@ def test_discover_on_random_small_clouds_returns_a_group_or_a_clear_error(n, d, 
         return
     assert report.group.dim == d
     assert report.params["distinct_points"] <= x.shape[0]
+
+
+# ----------------------------------------------------------------------------- representations, layers
+
+planar_groups = st.sampled_from([Group.cyclic(3), Group.cyclic(4), Group.dihedral(1), Group.dihedral(3),
+                                 Group.dihedral(4), Group.dihedral(6)])
+any_groups = st.one_of(planar_groups, groups_3d)
+
+
+def _turned_any(group: Group, axis, angle) -> Group:
+    if group.dim == 3:
+        return _turned(group, axis, angle)
+    c, s = math.cos(angle), math.sin(angle)
+    q = torch.tensor([[c, -s], [s, c]], dtype=torch.float64)
+    return Group.from_matrices(q @ group.elements @ q.T, atol=1e-9)
+
+
+def _rep(group: Group, kind: str):
+    from torchsym.groups import representations as reps
+
+    build = {"standard": reps.standard, "det": reps.det, "regular": reps.regular, "trivial": reps.trivial,
+             "standard+det": lambda g: reps.direct_sum(reps.standard(g), reps.det(g)),
+             "standard x standard": lambda g: reps.tensor_product(reps.standard(g), reps.standard(g))}
+    return build[kind](group)
+
+
+rep_kinds = st.sampled_from(["standard", "det", "regular", "trivial", "standard+det", "standard x standard"])
+
+
+@FAST
+@given(any_groups, axes, st.floats(0, 2 * math.pi, allow_nan=False), rep_kinds)
+def test_every_representation_of_a_group_in_any_orientation_is_a_homomorphism(group, axis, angle, kind):
+    g = _turned_any(group, axis, angle)
+    rho = _rep(g, kind).matrices
+    table = g.cayley_table()
+    # rho(g_i) rho(g_j) = rho(g_i g_j) for every pair, and rho(e) = I
+    prod = rho[:, None] @ rho[None]
+    assert torch.allclose(prod, rho[table], atol=1e-9)
+    assert torch.allclose(rho[0], torch.eye(rho.shape[-1], dtype=rho.dtype), atol=1e-12)
+
+
+@FAST
+@given(any_groups, axes, st.floats(0, 2 * math.pi, allow_nan=False), rep_kinds, rep_kinds,
+       st.integers(0, 2**31 - 1))
+def test_an_equivariant_layer_commutes_with_the_group_in_any_orientation(group, axis, angle, kind_in, kind_out, seed):
+    from torchsym.nn import EquivariantLinear
+
+    g = _turned_any(group, axis, angle)
+    rep_in, rep_out = _rep(g, kind_in), _rep(g, kind_out)
+    torch.manual_seed(seed)
+    try:
+        layer = EquivariantLinear(g, rep_in, rep_out).double()
+    except ValueError as exc:  # no equivariant map between them (e.g. det into a group without mirrors)
+        assert "no equivariant" in str(exc) or "zero" in str(exc)
+        return
+    x = torch.randn(7, rep_in.size, dtype=torch.float64, generator=torch.Generator().manual_seed(seed))
+    y = layer(x)
+    # the layer's basis is stored in float32 (its default dtype) before .double(): entries such as
+    # sqrt(3)/2 of a 3-fold group keep float32's rounding, so equivariance holds to ~1e-7, not 1e-15
+    for k in range(g.order):
+        a, b = rep_in.matrices[k], rep_out.matrices[k]
+        assert torch.allclose(layer(x @ a.T), y @ b.T, atol=1e-5)
+    # the exported plain layer computes the same map
+    assert torch.allclose(layer.export()(x), y, atol=1e-10)

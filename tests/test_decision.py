@@ -100,6 +100,37 @@ def test_a_dense_core_cannot_vouch_for_what_its_rim_refutes():
         assert _square_false_elements(report, 0.0) == 0, report.group.name
 
 
+def test_a_sparse_rim_refutes_the_core_through_the_hull():
+    # 90 % of the points in a central disc, on seeds and turns drawn here: the points test accepts
+    # the disc's O(2), the hull check refuses it, and what is left is true and says it is unsure
+    for seed in range(3):
+        g = torch.Generator().manual_seed(900 + seed)
+        rim = torch.rand(200, 2, generator=g, dtype=torch.float64) * 2 - 1
+        r = 0.3 * torch.rand(1800, generator=g, dtype=torch.float64).sqrt()
+        a = torch.rand(1800, generator=g, dtype=torch.float64) * 2 * math.pi
+        turn = float(torch.rand(1, generator=g)) * math.pi / 2
+        q = rotation_2d([turn], dtype=torch.float64)[0]
+        pts = torch.cat([rim, torch.stack([r * a.cos(), r * a.sin()], 1)]) @ q.T
+        with pytest.warns(torchsym.InconclusiveWarning):
+            report = torchsym.discover(pts, seed=seed)
+        assert _square_false_elements(report, turn) == 0, report.group.name
+        support = report.params["support"]
+        if support["group"] is not None:  # refused: the group the points test had accepted
+            assert not support["passed"] and support["ratio"] > support["limit"]
+            assert "convex hull" in report.warning and "support:" in str(report)
+        assert json.loads(json.dumps(report.to_dict()))["params"]["support"] == support
+
+
+def test_the_hull_check_passes_true_groups_of_small_buffers():
+    # the check's false refusals are what LIMIT is chosen against: small i.i.d. buffers, random turns
+    for name, n in (("square", 300), ("triangle", 300), ("box", 600)):
+        for seed in range(2):
+            pts = demo_points(name, n, seed=950 + seed).double()
+            report = torchsym.discover(pts, seed=seed)
+            support = report.params["support"]
+            assert support is None or support["passed"], (name, seed, support)
+
+
 def test_a_repeated_buffer_gives_the_original_group():
     pts = demo_points("rectangle", 1500, seed=4)
     once = torchsym.discover(pts, seed=4)

@@ -13,6 +13,7 @@ from ..groups import Group
 from .assemble import assemble_group, remembering
 from .calibration import ALPHA, BLOCKS, KNN, Calibration, Judgement, calibrate, decision_threshold
 from .frame import orient_group
+from .support import support_check
 from .candidates import Family, grid_count, planar_families, spatial_families, symmetry_axis
 from .nearest import ScaledNearest
 from .report import FamilyResult, SymmetryReport
@@ -162,12 +163,19 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, spli
     blocks = torch.arange(n) * BLOCKS // n if cal.split == "blocks" else None  # as calibrate's split
     group, frame = orient_group(group, pts, test, cal.threshold, generator=gen, blocks=blocks, bounds=bounds)
     timings["frame"] = time.perf_counter() - t0
+    # i.i.d. buffers only: a trajectory buffer's extremes come in runs (an explorer that went far
+    # out once), and its hull's growth has too heavy a tail for the check (support.py)
+    support = None if threshold is not None or cal.split == "blocks" else support_check(group, pts, generator=gen)
+    refused = None
+    if support is not None and not support["passed"]:  # the hull refutes it: nothing is shown
+        refused, group, frame = group, Group.trivial(d), None
     params = {"method": "calibrated", "scale": cal.scale, "knn": KNN, "median_radius": cal.median_radius * unit,
               "baseline": cal.baseline, "threshold": cal.threshold, "num_tests": cal.num_tests,
               "reference_points": int(cal.folds[0].reference.shape[0]), "angle_increment": step, "snap_atol": atol,
               "seed": seed, "device": str(pts.device), "epsilon": None if epsilon is None else epsilon * unit,
               "split": cal.split, "distinct_points": n, "duplicates": given.shape[0] - n,
-              "design_effect": cal.deff, "frame": _frame_params(frame), **_decision_params(cal, judged)}
+              "design_effect": cal.deff, "frame": _frame_params(frame), **_decision_params(cal, judged),
+              "support": None if support is None else {**support, "group": None if refused is None else refused.name}}
     elements = describe_elements(group, test)
     for e in elements:  # the point estimate as the confidence, the bound beside it
         if e.get("confidence") is not None:

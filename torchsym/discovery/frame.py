@@ -54,7 +54,7 @@ import torch
 from ..groups import Group
 from ..transforms import describe_matrix, rotation_2d, rotation_3d
 
-__all__ = ["FrameFit", "f_quantile", "fit_frame", "orient_group", "snap_frame"]
+__all__ = ["FrameFit", "f_quantile", "fit_frame", "hull_vertices", "orient_group", "snap_frame", "union_volume"]
 
 SNAP_LEVEL = 1e-3  # the snap region's level (module docstring: what it refuses in practice)
 # (parts k, partitions) at two sizes, the first plan the buffer (or its blocks) allows: the
@@ -166,7 +166,7 @@ class FrameFit:
         return float(torch.trace(proj @ self.covariance.cpu() @ proj).clamp_min(0).sqrt())
 
 
-def _hull(points: torch.Tensor) -> np.ndarray | None:
+def hull_vertices(points: torch.Tensor) -> np.ndarray | None:
     """The vertices of the convex hull of ``points`` (``None`` when it is flat: no volume)."""
     # imported here: scipy.spatial's import is a large share of a first call, which every
     # `import torchsym` would pay for a fit that only the calibrated mode's finite and 3-D groups run
@@ -179,9 +179,9 @@ def _hull(points: torch.Tensor) -> np.ndarray | None:
         return None
 
 
-def _union_volume(hull: np.ndarray, moving: np.ndarray, rot: np.ndarray) -> float:
+def union_volume(hull: np.ndarray, moving: np.ndarray, rot: np.ndarray) -> float:
     """Area (2-D) or volume (3-D) of the hull of ``X`` and its copies ``g X``, ``g = R m R^T``."""
-    from scipy.spatial import ConvexHull  # noqa: PLC0415 - see _hull
+    from scipy.spatial import ConvexHull  # noqa: PLC0415 - see hull_vertices
 
     g = rot @ moving @ rot.T  # (K, d, d)
     copies = np.concatenate([hull[None], hull[None] @ g.transpose(0, 2, 1)]).reshape(-1, hull.shape[1])
@@ -214,11 +214,11 @@ def _search(hull: np.ndarray, moving: np.ndarray, basis: torch.Tensor, step: flo
     b = basis.numpy()
     moves = np.concatenate([b.T, -b.T])  # (2r, a)
     rot = np.eye(d)
-    best = _union_volume(hull, moving, rot)
+    best = union_volume(hull, moving, rot)
     polls = 0
     while step > tol and polls < _MAX_POLLS:
         cands = [_turn(step * mv) @ rot for mv in moves]
-        vals = [_union_volume(hull, moving, c) for c in cands]
+        vals = [union_volume(hull, moving, c) for c in cands]
         polls += 1
         i = int(np.argmin(vals))
         if vals[i] < best:
@@ -256,7 +256,7 @@ def fit_frame(points: torch.Tensor, elements: torch.Tensor, *, generator: torch.
     d = pts.shape[1]
     moving = _moving(els)
     basis = _identified(moving)
-    hull = _hull(pts)
+    hull = hull_vertices(pts)
     if basis.shape[1] == 0 or hull is None:
         return None
     if moving.shape[0] > _MAX_COPIES[d]:  # an even spread of the elements
@@ -274,7 +274,7 @@ def fit_frame(points: torch.Tensor, elements: torch.Tensor, *, generator: torch.
         for _ in range(partitions):
             est = []
             for rows in _parts(n, k, blocks, generator):
-                sub = _hull(pts.index_select(0, rows))
+                sub = hull_vertices(pts.index_select(0, rows))
                 if sub is not None:
                     est.append(basis.T @ _log(_search(sub, refined, basis, span / 16, _PART_TOL[d])))
             if len(est) > 1:

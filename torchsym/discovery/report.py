@@ -128,18 +128,32 @@ class SymmetryReport:
 
     @property
     def conclusive(self) -> bool:
-        """Whether every candidate was decided: nothing outside the group is left undecided.
+        """Whether every candidate was decided: nothing outside the group is left undecided, and
+        the group the test accepted was not refused by the support check
+        (:mod:`~torchsym.discovery.support`).
 
         When ``False``, :attr:`group` is what the buffer shows, and the true group may be
         larger: :attr:`undecided` lists what a larger buffer would settle.
         """
-        return not self.undecided
+        return not self.undecided and self._refused() is None
+
+    def _refused(self) -> dict | None:
+        """The support check's summary when it refused the accepted group, else ``None``."""
+        s = self.params.get("support")
+        ok = isinstance(s, dict) and s.get("passed") is False and all(_is_number(s.get(k)) for k in ("ratio", "limit"))
+        return s if ok else None
 
     @property
     def warning(self) -> str | None:
         """A one-line warning when the decision is not conclusive, else ``None``."""
         if self.conclusive:
             return None
+        refused = self._refused()
+        if refused is not None:
+            return (f"inconclusive: the points test accepted {refused.get('group')}, but the buffer's convex hull "
+                    f"grows {refused['ratio']:.1f}x more under it than sampling explains (limit "
+                    f"{refused['limit']:g}): a dense symmetric core, a sparse rim that refutes it; "
+                    f"{self.group.name} is what this buffer shows, more points on the rim would decide")
         need = [e.get("points_needed") for e in self.undecided]
         need = [n for n in need if n is not None and math.isfinite(n)]
         more = f"; about {int(max(need)):,} points would decide them" if need else ""
@@ -257,6 +271,11 @@ class SymmetryReport:
                     parts.append(f"{a:.0f}" if length == 1 else f"{a:.0f} to {b:.0f}")
                 angles = ", ".join(parts[:6]) + (" ..." if len(parts) > 6 else "")
             lines.append(f"  {fam.name:<40} {acc.numel():>6} {n_acc:>8}  {float(fam.confidence.max()):8.3f}  {angles}")
+        s = p.get("support")
+        if isinstance(s, dict) and all(_is_number(s.get(k)) for k in ("ratio", "limit")):
+            verdict = "passed" if s.get("passed") else f"refused {s.get('group')}"
+            lines.append(f"  support: the hull grows {s['ratio']:.2f}x what sampling explains under the group "
+                         f"(limit {s['limit']:g}): {verdict}")
         lines.append(f"  group: {self.group.name} (order {self.group.order})" + _frame_note(p.get("frame")))
         shown = self.elements[:12]
         for e in shown:

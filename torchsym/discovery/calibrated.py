@@ -165,7 +165,9 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, spli
     timings["frame"] = time.perf_counter() - t0
     # i.i.d. buffers only: a trajectory buffer's extremes come in runs (an explorer that went far
     # out once), and its hull's growth has too heavy a tail for the check (support.py)
+    t0 = time.perf_counter()
     support = None if threshold is not None or cal.split == "blocks" else support_check(group, pts, generator=gen)
+    timings["support"] = time.perf_counter() - t0
     refused = None
     if support is not None and not support["passed"]:  # the hull refutes it: nothing is shown
         refused, group, frame = group, Group.trivial(d), None

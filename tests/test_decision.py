@@ -88,14 +88,18 @@ def test_the_intervals_separate_a_symmetry_from_a_non_symmetry():
     assert float(jf.upper - jf.lower) > 3 * float(j.upper[0] - j.lower[0])
 
 
+def _cored_square(n_rim: int, n_core: int, g: torch.Generator) -> torch.Tensor:
+    """A square [-1, 1]^2 of ``n_rim`` uniform points plus ``n_core`` in a central disc of radius 0.3."""
+    rim = torch.rand(n_rim, 2, generator=g, dtype=torch.float64) * 2 - 1
+    r = 0.3 * torch.rand(n_core, generator=g, dtype=torch.float64).sqrt()
+    a = torch.rand(n_core, generator=g, dtype=torch.float64) * 2 * math.pi
+    return torch.cat([rim, torch.stack([r * a.cos(), r * a.sin()], 1)])
+
+
 def test_a_dense_core_cannot_vouch_for_what_its_rim_refutes():
     # a square whose points are 80 % in a central disc: the rim decides, never a group of another order
     for seed in range(4):
-        g = torch.Generator().manual_seed(300 + seed)
-        rim = torch.rand(400, 2, generator=g, dtype=torch.float64) * 2 - 1
-        r = 0.3 * torch.rand(1600, generator=g, dtype=torch.float64).sqrt()
-        a = torch.rand(1600, generator=g, dtype=torch.float64) * 2 * math.pi
-        pts = torch.cat([rim, torch.stack([r * a.cos(), r * a.sin()], 1)])
+        pts = _cored_square(400, 1600, torch.Generator().manual_seed(300 + seed))
         report = torchsym.discover(pts, seed=seed)
         assert _square_false_elements(report, 0.0) == 0, report.group.name
 
@@ -105,12 +109,9 @@ def test_a_sparse_rim_refutes_the_core_through_the_hull():
     # the disc's O(2), the hull check refuses it, and what is left is true and says it is unsure
     for seed in range(3):
         g = torch.Generator().manual_seed(900 + seed)
-        rim = torch.rand(200, 2, generator=g, dtype=torch.float64) * 2 - 1
-        r = 0.3 * torch.rand(1800, generator=g, dtype=torch.float64).sqrt()
-        a = torch.rand(1800, generator=g, dtype=torch.float64) * 2 * math.pi
+        pts = _cored_square(200, 1800, g)
         turn = float(torch.rand(1, generator=g)) * math.pi / 2
-        q = rotation_2d([turn], dtype=torch.float64)[0]
-        pts = torch.cat([rim, torch.stack([r * a.cos(), r * a.sin()], 1)]) @ q.T
+        pts = pts @ rotation_2d([turn], dtype=torch.float64)[0].T
         with pytest.warns(torchsym.InconclusiveWarning):
             report = torchsym.discover(pts, seed=seed)
         assert _square_false_elements(report, turn) == 0, report.group.name

@@ -221,3 +221,33 @@ def test_an_interrupted_train_says_so_in_one_line_marks_the_run_and_reruns_in_pl
     assert json.loads((out / "config.json").read_text())["status"] == "complete"
     with pytest.raises(SystemExit, match="already exists"):  # a finished run is never overwritten
         main(["train", "InvertedPendulum-v5", "--agent", "plain", "--steps", "200", "--quiet", "--out", str(out)])
+
+
+def test_import_registers_a_users_environment_before_the_command(tmp_path):
+    # a module of the user's, as a file: it registers an effector for an env torchsym has none for
+    module = tmp_path / "my_robot.py"
+    module.write_text(
+        "import numpy as np\n"
+        "from torchsym.envs import register_effector\n"
+        "register_effector('InvertedDoublePendulum-v5',\n"
+        "                  lambda env, obs: np.array([env.unwrapped.data.qpos[0], np.cos(env.unwrapped.data.qpos[1])]))\n"
+    )
+    cmd = [sys.executable, "-m", "torchsym", "discover", "InvertedDoublePendulum-v5", "--buffer-size", "120", "--quiet"]
+    without = subprocess.run(cmd, capture_output=True, text=True, timeout=600, check=False)
+    assert without.returncode == 2 and "InvertedDoublePendulum-v5" in without.stderr
+    with_import = subprocess.run(cmd[:3] + ["--import", str(module)] + cmd[3:], capture_output=True, text=True,
+                                 timeout=600, check=False)
+    assert with_import.returncode == 0, with_import.stderr
+    assert "SymmetryReport: 2-D buffer of 120 points" in with_import.stdout
+
+
+def test_a_bad_import_is_one_line_and_status_2(tmp_path, capsys):
+    broken = tmp_path / "broken.py"
+    broken.write_text("raise RuntimeError('my module is broken')\n")
+    for name, message in ((str(broken), "RuntimeError: my module is broken"),
+                          (str(tmp_path / "missing.py"), "no such file"),
+                          ("no_such_module_xyz", "ModuleNotFoundError")):
+        with pytest.raises(SystemExit) as err:
+            main(["--import", name, "discover", "--demo", "square"])
+        assert err.value.code == 2
+        assert message in capsys.readouterr().err

@@ -218,6 +218,9 @@ def build_parser() -> argparse.ArgumentParser:
     from .discovery.calibration import SPLITS
 
     ap = argparse.ArgumentParser(prog="torchsym", description="Discover symmetries; build equivariant networks.")
+    ap.add_argument("--import", dest="imports", action="append", default=[], metavar="MODULE | FILE.py",
+                    help="import a module (a dotted name or a .py file) before the command, e.g. one that "
+                         "registers your environment, effector and spec; may be given more than once")
     sub = ap.add_subparsers(dest="command", required=True)
     d = sub.add_parser("discover", help="find the rotations and reflections that map a point buffer into itself")
     d.add_argument("target", nargs="?", default=None, metavar="ENV_ID | POINTS",
@@ -289,9 +292,31 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _import(name: str) -> None:
+    """Import a module by dotted name, or a ``.py`` file by path (its registrations then hold)."""
+    import importlib
+    import importlib.util
+
+    try:
+        if name.endswith(".py"):
+            path = _readable_file(name, "--import")
+            spec = importlib.util.spec_from_file_location(path.stem, path)
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[path.stem] = module
+            spec.loader.exec_module(module)
+        else:
+            importlib.import_module(name)
+    except CLIError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - whatever the user's module raises, as one line
+        raise CLIError(f"--import {name} failed: {type(exc).__name__}: {exc}") from None
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        for name in args.imports:
+            _import(name)
         return args.func(args)
     except CLIError as exc:
         print(f"torchsym: error: {exc.message}", file=sys.stderr)

@@ -24,7 +24,7 @@ mostly not refused.
 
 Only for i.i.d. buffers (``split="random"``): a trajectory buffer's extremes come in runs (an
 explorer that went far out once), and its ratio has a heavier tail (InvertedPendulum's true
-mirror reached 4.0 on one of 75 explored buffers, with halves of row blocks as the sampling
+mirror reached 4.0 on one of 60 explored buffers, with halves of row blocks as the sampling
 estimate).
 """
 

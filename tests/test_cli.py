@@ -203,13 +203,22 @@ def test_an_interrupted_train_says_so_in_one_line_marks_the_run_and_reruns_in_pl
     out = tmp_path / "run"
     cmd = [sys.executable, "-m", "torchsym", "train", "InvertedPendulum-v5", "--agent", "plain",
            "--steps", "200000", "--eval-every", "200", "--eval-episodes", "1", "--quiet", "--out", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and not ((out / "log.csv").exists() and
-                                          len((out / "log.csv").read_text().splitlines()) >= 3):
-        time.sleep(0.2)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    # A shell's background job (`cmd &`, as CI may run) starts with SIGINT ignored, and Python
+    # then installs no KeyboardInterrupt handler: give the child the default disposition, as a
+    # terminal would, so the test is about torchsym and not about how the suite was started.
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline and not ((out / "log.csv").exists() and
+                                              len((out / "log.csv").read_text().splitlines()) >= 3):
+            time.sleep(0.2)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:  # never leave a 200 000-step run behind a failed assertion
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
     assert proc.returncode == 130
     assert err.strip().splitlines()[-1] == "torchsym: interrupted" and "Traceback" not in err
     assert json.loads((out / "config.json").read_text())["status"] == "interrupted"

@@ -20,13 +20,9 @@ and is not snapped.
 
 Standard error: the estimator is an extreme-value statistic, whose rate is not ``N^(-1/2)``
 (``N^(-1)`` on flat faces, slower on curved ones) and whose bootstrap is inconsistent. So the
-error comes from fits on *disjoint parts at two sizes*: the buffer is cut at random into ``k1``
-and into ``k2`` parts (quarters and eighths in 2-D, halves and quarters in 3-D), each part
-fitted on its own; the spread of the parts of one cut is a variance ``s_m^2`` at size ``m``.
-With ``s_m ~ m^(-beta)``, ``s_{N/k2}^2 / s_{N/k1}^2 = (k2/k1)^(2 beta)`` estimates the rate
-(clipped to ``beta`` in ``[1/2, 1]``) and ``sigma_N^2 = s_{N/k1}^2 / k1^(2 beta)``. Small parts
-matter: the parts of one buffer share its extremes (a gap at a corner is a gap in each half),
-so their spread misses the error they have in common. On 100 axis-aligned 2000-point squares
+error comes from fits on *disjoint parts at two sizes* (:mod:`.parts`): quarters and
+eighths in 2-D, halves and quarters in 3-D, each part fitted on its own; the parts of one
+buffer share its extremes, so small parts matter. On 100 axis-aligned 2000-point squares
 and rectangles the 99th percentile of ``error / sigma_N`` is 3.4-4.5 from quarters and
 eighths, 6.7-10.9 from halves and quarters.
 
@@ -53,6 +49,7 @@ import torch
 
 from ..groups import Group
 from ..transforms import describe_matrix, rotation_2d, rotation_3d
+from .parts import parts_error
 
 __all__ = ["FrameFit", "f_quantile", "fit_frame", "hull_vertices", "orient_group", "snap_frame", "union_volume"]
 
@@ -228,16 +225,6 @@ def _search(hull: np.ndarray, moving: np.ndarray, basis: torch.Tensor, step: flo
     return torch.from_numpy(rot)
 
 
-def _parts(n: int, k: int, blocks: torch.Tensor | None, generator: torch.Generator) -> list[torch.Tensor]:
-    """A random cut of ``n`` rows into ``k`` disjoint parts of equal size, or of whole blocks."""
-    if blocks is None:
-        perm = torch.randperm(n, generator=generator)
-        m = n // k
-        return [perm[j * m : (j + 1) * m] for j in range(k)]
-    ids = torch.randperm(int(blocks.max()) + 1, generator=generator)
-    return [torch.isin(blocks, ids[j::k]).nonzero().flatten() for j in range(k)]
-
-
 def fit_frame(points: torch.Tensor, elements: torch.Tensor, *, generator: torch.Generator,
               span: float = 0.05, blocks: torch.Tensor | None = None) -> FrameFit | None:
     """Refine the orientation of the group ``elements`` (``(K, d, d)``) on ``points`` (``(N, d)``).
@@ -263,44 +250,24 @@ def fit_frame(points: torch.Tensor, elements: torch.Tensor, *, generator: torch.
         moving = moving[torch.linspace(0, moving.shape[0] - 1, _MAX_COPIES[d]).round().long()]
     rot = _search(hull, moving.numpy(), basis, span / 4)
     refined = (rot @ moving @ rot.T).numpy()
-    # the spread of estimates on disjoint parts at two sizes: the error and its rate (module doc)
-    n = pts.shape[0]
-    n_blocks = None if blocks is None else int(blocks.max()) + 1
-    plan = next((p for p in _PARTS[d] if all(n // k >= 4 * d and (n_blocks is None or n_blocks >= 2 * k)
-                                             for k, _ in p)), ())
-    spread, total_dof = {}, 0
-    for k, partitions in plan:
-        sq, dof = torch.zeros(basis.shape[1], basis.shape[1], dtype=torch.float64), 0
-        for _ in range(partitions):
-            est = []
-            for rows in _parts(n, k, blocks, generator):
-                sub = hull_vertices(pts.index_select(0, rows))
-                if sub is not None:
-                    est.append(basis.T @ _log(_search(sub, refined, basis, span / 16, _PART_TOL[d])))
-            if len(est) > 1:
-                e = torch.stack(est)
-                e = e - e.mean(dim=0)
-                sq, dof = sq + e.T @ e, dof + len(est) - 1
-        if dof == 0:
-            break
-        spread[k] = sq / dof
-        total_dof += dof
-    if len(spread) < 2:
-        cov_r = torch.full((basis.shape[1], basis.shape[1]), float("inf"), dtype=torch.float64)
-        beta = float("nan")
+    # the spread of estimates on disjoint parts at two sizes: the error and its rate (parts.py)
+    def estimate(rows):
+        sub = hull_vertices(pts.index_select(0, rows))
+        return None if sub is None else basis.T @ _log(_search(sub, refined, basis, span / 16, _PART_TOL[d]))
+
+    r = basis.shape[1]
+    err = parts_error(pts.shape[0], _PARTS[d], estimate, r, generator=generator, blocks=blocks, min_rows=4 * d)
+    beta = err.rate
+    if err.dof == 0:
+        cov_r = err.covariance
     else:
-        (k1, small), (k2, large) = sorted(spread.items())  # parts of N / k1 and N / k2 points
-        # s_{N/k}^2 ~ k^(2 beta): beta from the two sizes, clipped to [1/2, 1]
-        ratio = float(torch.trace(large) / max(float(torch.trace(small)), 1e-300))
-        beta = min(1.0, max(0.5, math.log(max(ratio, 1e-300)) / (2 * math.log(k2 / k1))))
-        # isotropic in the identified directions: a few parts cannot estimate a 3 x 3 covariance
-        r = basis.shape[1]
+        # isotropic in the identified directions: a few parts cannot estimate a 3 x 3 covariance;
         # no finer than the parts' search resolves: parts that all stop at their start (a thin
         # band's error is below their tolerance) have no spread, not a zero error
-        var = max(float(torch.trace(small)) / (r * k1 ** (2 * beta)), _PART_TOL[d] ** 2)
+        var = max(float(torch.trace(err.covariance)) / r, _PART_TOL[d] ** 2)
         cov_r = torch.eye(r, dtype=torch.float64) * var
     cov = basis @ cov_r @ basis.T
-    return FrameFit(rot @ els @ rot.T, rot, cov, basis, beta, total_dof if len(spread) == 2 else 0)
+    return FrameFit(rot @ els @ rot.T, rot, cov, basis, beta, err.dof)
 
 
 # --------------------------------------------------------------------------- snapping

@@ -66,7 +66,7 @@ CASES = {  # name: (cloud maker, discover kwargs, the shape's group axis-aligned
     "rectangle-2000": (_demo("rectangle", 2000), {}, D2, True),
     "triangle-2000": (_demo("triangle", 2000), {}, D3, True),
     "pinwheel-2000": (_demo("pinwheel", 2000), {}, C4, True),
-    "band-1000": (_demo("band", 1000), {}, D1, True),
+    "band-1000": (_demo("band", 1000), {"centre": None}, D1, True),  # about the origin: the pendulum's mirror
     "ell-2000": (_demo("ell", 2000), {}, C1, True),
     "reacher-2000": (_demo("reacher", 2000), {}, None, False),
     "InvertedPendulum-v5 buffer_size=4": ("InvertedPendulum-v5", {"buffer_size": 4}, D1, False),

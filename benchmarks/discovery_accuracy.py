@@ -19,11 +19,12 @@ import torchsym
 from torchsym.datasets import demo_points
 from torchsym.transforms import rotation_2d, rotation_3d
 
-EXPECTED = {
+EXPECTED = {  # about each cloud's centre (discover's default); the band about the origin (ORIGIN)
     "square": "D4", "rectangle": "D2", "triangle": "D3", "pinwheel": "C4", "band": "D1",
     "reacher": "O(2)", "ell": "C1", "box": "D2h", "cylinder": "Dinfh", "dome": "Cinfv",
     "propeller": "C4", "cube": "Oh",
 }
+ORIGIN = ("band",)  # about its centre the thin band's y -> 2c - y is a near-symmetry (D1 or D2 by seed)
 TILT = {2: rotation_2d(torch.tensor([0.3]))[0], 3: rotation_3d(torch.tensor([1.0, 2.0, 0.5]), torch.tensor([0.7]))[0]}
 
 
@@ -42,7 +43,8 @@ def main(argv=None) -> int:
                 pts = demo_points(name, args.points, seed=seed)
                 if tilted:
                     pts = pts @ TILT[pts.shape[1]].T
-                found[torchsym.discover(pts, seed=seed).group.name] += 1
+                centre = None if name in ORIGIN else "auto"
+                found[torchsym.discover(pts, seed=seed, centre=centre).group.name] += 1
             per = (time.perf_counter() - t0) / args.seeds
             exp = EXPECTED[name]
             print(f"{name:<10} {'tilted' if tilted else 'aligned':<11} {exp:<8} {found[exp]:>2}/{args.seeds}    "

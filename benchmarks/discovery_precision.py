@@ -82,7 +82,8 @@ def run(names, seeds: int) -> list[dict]:
                 q = _rotation(d, g) if turned else torch.eye(d, dtype=torch.float64)
                 truth = q @ truth0.elements @ q.T
                 t = time.perf_counter()
-                report = torchsym.discover(x @ q.T, seed=seed)
+                # the band about the origin: the pendulum's mirror (about its centre it is a thin rectangle)
+                report = torchsym.discover(x @ q.T, seed=seed, centre=None if name == "band" else "auto")
                 times.append(time.perf_counter() - t)
                 group = report.group
                 if not (group.is_finite and group.name == truth0.name):

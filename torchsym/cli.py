@@ -54,6 +54,16 @@ def _is_points_file(target: str) -> bool:
     return target.endswith((".npy", ".pt")) or Path(target).exists()
 
 
+def _parse_centre(text: str):
+    """``--centre``: ``auto``, ``origin`` or comma-separated coordinates."""
+    if text in ("auto", "origin"):
+        return "auto" if text == "auto" else None
+    try:
+        return [float(v) for v in text.split(",")]
+    except ValueError:
+        raise CLIError(f"--centre must be auto, origin or comma-separated numbers (e.g. 0.5,-1), got {text!r}") from None
+
+
 def _discover(args) -> int:
     from . import discover
     from .datasets import demo_points
@@ -65,6 +75,8 @@ def _discover(args) -> int:
         raise CLIError(f"--buffer-size must be an integer >= 4, got {args.buffer_size}")
     kwargs = dict(method=args.method, epsilon=args.epsilon, threshold=args.threshold, num_tests=args.num_tests,
                   seed=args.seed, device=args.device, split=args.split)
+    if args.centre is not None:
+        kwargs["centre"] = _parse_centre(args.centre)
     try:
         if args.demo is not None:
             n = 2000 if args.buffer_size is None else args.buffer_size
@@ -244,6 +256,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="calibrated mode: split the buffer into held-out halves at random (independent "
                         "points) or in blocks of consecutive rows (points along trajectories); default: "
                         "blocks for an explored env, random otherwise")
+    d.add_argument("--centre", default=None, metavar="auto | origin | X,Y[,Z]",
+                   help="the point the symmetries are about: estimated from the buffer (auto, the calibrated "
+                        "default), the origin (the paper mode's default) or the given coordinates")
     d.add_argument("--device", default=None, help="torch device, e.g. cpu or cuda")
     d.add_argument("--out", default=None, help="folder to write report.json, group.json and report.png into")
     d.add_argument("--force", action="store_true", help="allow writing into a non-empty --out folder")

@@ -12,7 +12,8 @@ name               group  what it is
 ``triangle``       D3     uniformly filled equilateral triangle centred at the origin
 ``pinwheel``       C4     four blades, turned, without mirror symmetry (chiral)
 ``band``           D1     the inverted pendulum's ``(x, cos theta)`` band, ``x in [-1, 1]``,
-                          ``|theta| <= 0.2``: only ``x -> -x``
+                          ``|theta| <= 0.2``: about the origin only ``x -> -x`` (about its
+                          centre ``y -> 2c - y`` is a near-symmetry of the thin band)
 ``ell``            C1     an L with unequal arms, off-centre (no symmetry at all)
 ``box``            D2h    uniformly filled box with sides 2, 1.4, 0.8
 ``cube``           Oh     uniformly filled cube ``[-1, 1]^3``
@@ -21,6 +22,8 @@ name               group  what it is
 ``ball``           O(3)   uniformly filled unit ball
 ``shell``          O(3)   the unit sphere (uniform directions)
 ``propeller``      C4     the pinwheel extruded to ``0 <= z <= 0.5`` and twisted: chiral in 3-D
+                          (about its centre the half-turns about horizontal axes miss within
+                          the calibrated test's margin at a few thousand points)
 =================  =====  ====================================================================
 """
 

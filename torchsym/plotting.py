@@ -62,25 +62,44 @@ def _circle(ax, fam, title: str) -> None:
     ax.set_title(title, fontsize=8)
 
 
+def _centre(report) -> torch.Tensor:
+    """Where the mirrors pass: the report's centre (the origin for the trivial group)."""
+    c = report.centre
+    return torch.zeros(report.dim, dtype=torch.float64) if c is None else c
+
+
+def _centre_caption(report) -> str:
+    """``"\\ncentre (0.5, -0.3) ± 0.002"`` when the elements are not about the origin."""
+    c = report.centre
+    if c is None or not bool(c.any()):
+        return ""
+    se = (report.params.get("centre") or {}).get("stderr")
+    pm = "" if not se else " ± " + "/".join(f"{x:.1g}" for x in se)
+    return "\ncentre (" + ", ".join(f"{x:.3g}" for x in c.tolist()) + ")" + pm
+
+
 def _buffer_2d(ax, report) -> None:
     pts = report.points
+    c = _centre(report)
     if pts is not None:
         ax.scatter(pts[:, 0], pts[:, 1], s=2, color=_BLUE, alpha=0.5)
-        span = float(pts.abs().max()) * 1.15 or 1.0
+        span = float((pts.double() - c).abs().max()) * 1.15 or 1.0
     else:
         span = 1.0
     full = not report.group.is_finite and any(e.get("kind") == "reflection" for e in report.elements)
     normals = _mirrors(report)
-    if full:  # O(2): every line through the origin is a mirror; draw a few
+    if full:  # O(2): every line through the centre is a mirror; draw a few
         normals = [[math.cos(a), math.sin(a)] for a in torch.linspace(0, math.pi, 9)[:-1].tolist()]
+    cx, cy = float(c[0]), float(c[1])
     for n in normals:
         d = (-n[1], n[0])
-        ax.plot([-span * d[0], span * d[0]], [-span * d[1], span * d[1]], color=_GREEN, lw=1.5)
-    ax.plot([0], [0], "k+")
+        ax.plot([cx - span * d[0], cx + span * d[0]], [cy - span * d[1], cy + span * d[1]], color=_GREEN, lw=1.5)
+    ax.plot([cx], [cy], "k+")
     ax.set_aspect("equal")
-    ax.set_xlim(-span, span)
-    ax.set_ylim(-span, span)
-    ax.set_title(f"buffer and mirror lines: group {report.group.name}{_frame_caption(report)}", fontsize=9)
+    ax.set_xlim(cx - span, cx + span)
+    ax.set_ylim(cy - span, cy + span)
+    ax.set_title(f"buffer and mirror lines: group {report.group.name}{_centre_caption(report)}"
+                 f"{_frame_caption(report)}", fontsize=9)
 
 
 def _frame_caption(report) -> str:
@@ -96,10 +115,11 @@ def _frame_caption(report) -> str:
 
 def _buffer_3d(ax, report) -> None:
     pts = report.points
+    c = _centre(report)
     span = 1.0
     if pts is not None:
         ax.scatter(pts[:, 0], pts[:, 1], pts[:, 2], s=1, color=_BLUE, alpha=0.4)
-        span = float(pts.abs().max()) * 1.1 or 1.0
+        span = float((pts.double() - c).abs().max()) * 1.1 or 1.0
     grid = torch.linspace(-span, span, 2)
     for n in _mirrors(report)[:9]:
         n = torch.tensor(n, dtype=torch.float64)
@@ -107,10 +127,11 @@ def _buffer_3d(ax, report) -> None:
         a = a / a.norm()
         b = torch.linalg.cross(n, a)
         u, v = torch.meshgrid(grid, grid, indexing="ij")
-        plane = u[..., None] * a + v[..., None] * b
+        plane = c + u[..., None] * a + v[..., None] * b  # through the centre
         ax.plot_surface(plane[..., 0].numpy(), plane[..., 1].numpy(), plane[..., 2].numpy(), color=_GREEN,
                         alpha=0.25)
-    ax.set_title(f"buffer and mirror planes: group {report.group.name}{_frame_caption(report)}", fontsize=9)
+    ax.set_title(f"buffer and mirror planes: group {report.group.name}{_centre_caption(report)}"
+                 f"{_frame_caption(report)}", fontsize=9)
 
 
 def plot_report(report, path, *, dpi: int = 110) -> Path:
@@ -143,6 +164,6 @@ def plot_report(report, path, *, dpi: int = 110) -> Path:
     ax.set_title(f"confidence ({report.method})", fontsize=9)
     fig.tight_layout()
     try:
-        return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png"))
+        return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png", bbox_inches="tight"))
     finally:
         plt.close(fig)

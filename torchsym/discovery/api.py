@@ -10,13 +10,16 @@ import torch
 from .._checks import as_points, check_int, check_positive, check_unit_interval, resolve_device
 from .calibrated import calibrated_discover
 from .calibration import SPLITS
+from .centre import CENTRES, centre_params, locate_centre
 from .paper import paper_discover
 from .report import InconclusiveWarning, SymmetryReport
+from .scoring import point_sample
 
 __all__ = ["discover"]
 
 METHODS = ("calibrated", "paper")
 SOURCES = ("explore", "kinematics")
+_DEFAULT = object()  # centre: "auto" in calibrated mode, the origin in paper mode
 
 
 def _validate(method, epsilon, threshold, num_tests, angle_increment, seed):
@@ -37,13 +40,14 @@ def _validate(method, epsilon, threshold, num_tests, angle_increment, seed):
 def discover(points, *, method: str = "calibrated", epsilon: float | None = None,
              threshold: float | None = None, num_tests: int | None = None,
              angle_increment: float = 0.034, seed: int = 0, device=None, buffer_size: int | None = None,
-             source: str = "explore", progress: bool = True, split: str | None = None) -> SymmetryReport:
-    """Find the rotations and reflections (about the origin) that map a point buffer into itself.
+             source: str = "explore", progress: bool = True, split: str | None = None,
+             centre=_DEFAULT) -> SymmetryReport:
+    """Find the rotations and reflections (about the buffer's centre) that map a point buffer into itself.
 
     Args:
         points: ``(N, d)`` tensor or array, ``d`` = 2 or 3: the buffer (e.g. end-effector
             positions an agent visited). The transformations fix the origin: centre the buffer
-            first if its symmetry centre is elsewhere. Or a gymnasium env id with a registered
+            first or pass ``centre`` if its symmetry centre is elsewhere. Or a gymnasium env id with a registered
             end-effector abstraction (``"Reacher-v5"``, ``"InvertedPendulum-v5"``,
             ``"FetchPush-v4"``, or one of yours: :func:`torchsym.envs.register_effector`): the
             buffer is then collected by the paper's exploration actor.
@@ -74,6 +78,14 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
             ``source="explore"`` (the buffer keeps the exploration's stream order), else
             ``"random"``. Buffers of fewer than 128 rows are always split at random (the report's
             ``params["split"]`` says which was used). Not for ``method="paper"``.
+        centre: the point the symmetries are about. ``"auto"`` (the calibrated default): the
+            centroid of the buffer's convex hull, which every symmetry of the support fixes
+            whatever the density; the origin is kept exactly when it lies within that
+            estimate's error (:mod:`torchsym.discovery.centre`). ``None``: the origin (the paper
+            mode's default, its test). A point (``d`` numbers): about that point. The report's
+            :attr:`~SymmetryReport.centre` says where the elements are about, with its
+            standard error in ``params["centre"]``; the group's matrices stay linear (element
+            ``g`` maps ``x`` to ``g (x - c) + c``).
 
     Returns:
         A :class:`SymmetryReport`; ``report.group`` is the exact group found.
@@ -107,12 +119,41 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
     elif buffer_size is not None:
         raise ValueError("buffer_size applies to an env id, not to a given point buffer")
     pts = as_points(points, device=dev)
+    centre = _check_centre(("auto" if method == "calibrated" else None) if centre is _DEFAULT else centre, pts.shape[1])
     gen = torch.Generator().manual_seed(seed)  # every random draw goes through it
     if method == "paper":
-        return paper_discover(pts, epsilon, threshold, num_tests, inc, gen, seed)
-    report = calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, split)
+        return _paper(pts, epsilon, threshold, num_tests, inc, gen, seed, centre)
+    report = calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, split, centre)
     if not report.conclusive:
         warnings.warn(report.warning, InconclusiveWarning, stacklevel=2)
+    return report
+
+
+def _check_centre(centre, d: int):
+    """``"auto"``, ``None`` or a finite ``(d,)`` float64 tensor; anything else is refused."""
+    if centre is None or (isinstance(centre, str) and centre in CENTRES):
+        return centre
+    if isinstance(centre, str):
+        raise ValueError(f"centre must be one of {CENTRES}, None or a point of {d} numbers, got {centre!r}")
+    try:
+        c = torch.as_tensor(centre, dtype=torch.float64).detach().cpu()
+    except (TypeError, ValueError, RuntimeError):
+        raise TypeError(f"centre must be one of {CENTRES}, None or a point of {d} numbers, got {centre!r}") from None
+    if c.shape != (d,):
+        raise ValueError(f"centre must be a point of {d} numbers for a {d}-D buffer, got shape {tuple(c.shape)}")
+    if not bool(torch.isfinite(c).all()):
+        raise ValueError(f"centre must be finite, got {c.tolist()}")
+    return c
+
+
+def _paper(pts, epsilon, threshold, num_tests, inc, gen, seed, centre) -> SymmetryReport:
+    """The paper's test about the origin, or about a given / estimated centre (opt-in)."""
+    fit, origin = locate_centre(pts, centre, seed, "random")
+    moved = pts if origin is None else (pts.double() - origin.to(pts.device)).to(pts.dtype)
+    report = paper_discover(moved, epsilon, threshold, num_tests, inc, gen, seed)
+    if origin is not None:  # the figures show the buffer as given
+        report.points = point_sample(pts, torch.Generator().manual_seed(seed))
+    report.params["centre"] = centre_params(centre, fit, origin, report.group)
     return report
 
 

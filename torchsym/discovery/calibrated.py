@@ -12,6 +12,7 @@ from ..transforms import describe_matrix, perpendicular, rotation_3d
 from ..groups import Group
 from .assemble import assemble_group, remembering
 from .calibration import ALPHA, BLOCKS, KNN, Calibration, Judgement, calibrate, decision_threshold
+from .centre import centre_params, locate_centre
 from .frame import orient_group
 from .support import support_check
 from .candidates import Family, grid_count, planar_families, spatial_families, symmetry_axis
@@ -64,13 +65,17 @@ def _distinct_unit(pts: torch.Tensor) -> tuple[torch.Tensor, float]:
     return (pts.double() / scale).to(pts.dtype), scale
 
 
-def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, split="random") -> SymmetryReport:
+def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, split="random",
+                        centre="auto") -> SymmetryReport:
     given = pts
-    pts, unit = _distinct_unit(pts)
+    t0 = time.perf_counter()
+    centre_fit, origin = locate_centre(given, centre, seed, split)
+    centre_time = time.perf_counter() - t0
+    pts, unit = _distinct_unit(given if origin is None else (given.double() - origin.to(given.device)).to(given.dtype))
     if epsilon is not None:
         epsilon = epsilon / unit
     n, d = pts.shape
-    timings = {}
+    timings = {"centre": centre_time}
     t0 = time.perf_counter()
     cal = calibrate(pts, num_tests=num_tests, generator=gen, split=split)
     if epsilon is not None:  # a fixed radius instead of the adaptive one
@@ -183,11 +188,19 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, spli
         if e.get("confidence") is not None:
             c, lo, hi = judged(torch.tensor(e["matrix"], dtype=torch.float64)[None])[0].tolist()
             e.update(confidence=c, lower=lo, upper=hi)
-    undecided = _undecided(results, group, judged, cal, atol, n)
+    centre_info = centre_params(centre, centre_fit, origin, group)
+    # the undecided candidates are judged about the centre the report states: the buffer was taken
+    # about the working point, and the group's elements fix the difference, other candidates not
+    # (a thin band's y -> 2c - y about its middle is no candidate about a centre on the x axis)
+    shift = None
+    if origin is not None and centre_info.get("centre") is not None:
+        shift = ((torch.tensor(centre_info["centre"], dtype=torch.float64) - origin) / unit).to(pts.device)
+    undecided = _undecided(results, group, judged, cal, atol, n, shift)
     if frame is not None:
         for e in elements:
             err = frame["fit"].element_stderr(torch.tensor(e["matrix"], dtype=torch.float64))
             e["stderr"] = err if math.isfinite(err) else None  # JSON has no infinity
+    params["centre"] = centre_info
     return SymmetryReport("calibrated", d, given.shape[0], params, [r for _, r in results],
                           elements, group, timings, point_sample(given, gen), undecided)
 
@@ -232,7 +245,8 @@ def _decision_params(cal: Calibration, judged) -> dict:
 _MAX_UNDECIDED = 12
 
 
-def _undecided(results, group, judged, cal: Calibration, atol: float, n: int) -> list[dict]:
+def _undecided(results, group, judged, cal: Calibration, atol: float, n: int,
+               shift: torch.Tensor | None = None) -> list[dict]:
     """The candidates outside ``group`` that the buffer neither accepts nor rejects.
 
     The peaks of every family's confidence over its not-rejected angles (a run of undecided
@@ -240,10 +254,18 @@ def _undecided(results, group, judged, cal: Calibration, atol: float, n: int) ->
     are where elements would be), outside the group, judged again as matrices: those whose own
     interval straddles the threshold, and those accepted alone whose closure with the group was
     not (an element of it undecided). Each with the points that would decide it
-    (:meth:`Calibration.tests_needed`, scaled from tests to points).
+    (:meth:`Calibration.tests_needed`, scaled from tests to points). ``shift``: the stated centre
+    minus the working one (the buffer's coordinates, scaled): each candidate is judged about it.
     """
     if cal.z == 0:
         return []
+
+    def bounds(m):  # (confidence, lower, upper) of one matrix, about the stated centre
+        if shift is None or not bool(shift.any()):
+            return judged(m[None])[0].tolist()
+        eye = torch.eye(m.shape[-1], dtype=torch.float64, device=shift.device)
+        return _bounds(cal.judge(m[None].to(shift.device), ((eye - m.to(shift.device)) @ shift)[None]))[0].tolist()
+
     mats = []
     if group.is_finite:
         members = group.elements
@@ -267,7 +289,7 @@ def _undecided(results, group, judged, cal: Calibration, atol: float, n: int) ->
     for m in mats:
         if any(float((m - torch.tensor(o["matrix"], dtype=torch.float64)).abs().max()) < 1e-6 for o in out):
             continue
-        c, lo, hi = judged(m[None])[0].tolist()
+        c, lo, hi = bounds(m)
         if hi < cal.threshold:
             continue  # rejected as a matrix (a band centre between two undecided angles)
         verdict = Judgement(torch.tensor([c]), torch.tensor([lo]), torch.tensor([hi]), cal.threshold)

@@ -173,11 +173,16 @@ class Calibration:
         w = self.weights
         return float(w.sum() ** 2 / w.pow(2).sum())
 
-    def hits(self, matrices: torch.Tensor) -> torch.Tensor:
-        """``(K, d, d)`` matrices -> ``(T, K)`` bool: each test's image within the tolerance."""
+    def hits(self, matrices: torch.Tensor, offsets: torch.Tensor | None = None) -> torch.Tensor:
+        """``(K, d, d)`` matrices -> ``(T, K)`` bool: each test's image within the tolerance.
+
+        ``offsets`` (``(K, d)``): the affine maps ``x -> g x + t`` instead (an element about
+        another centre ``c``: ``t = (I - g) c``)."""
         hits = []
         for f in self.folds:
             moved = torch.einsum("kij,tj->kti", matrices.to(f.tests.dtype), f.tests)
+            if offsets is not None:
+                moved = moved + offsets.to(moved)[:, None, :]
             hits.append(f.within(moved))
         return torch.cat(hits, dim=1).T
 
@@ -258,9 +263,9 @@ class Calibration:
                 self._membership = mem
         return self._membership
 
-    def judge(self, matrices: torch.Tensor) -> Judgement:
-        """The three-way decision on ``(K, d, d)`` matrices."""
-        return self.judge_hits(self.hits(matrices))
+    def judge(self, matrices: torch.Tensor, offsets: torch.Tensor | None = None) -> Judgement:
+        """The three-way decision on ``(K, d, d)`` matrices (``offsets``: as :meth:`hits`)."""
+        return self.judge_hits(self.hits(matrices, offsets))
 
     def confidence(self, matrices: torch.Tensor) -> torch.Tensor:
         """Hit rate of ``(K, d, d)`` matrices on the held-out tests, ``(K,)`` (CPU)."""

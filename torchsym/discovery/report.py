@@ -165,6 +165,31 @@ class SymmetryReport:
                 f"{self.group.name} is what this buffer shows, the symmetry may be larger{more}")
 
     @property
+    def centre(self) -> torch.Tensor | None:
+        """``(dim,)`` float64: the point the group's elements are about, in the buffer's
+        coordinates (element ``g`` maps ``x`` to ``g (x - centre) + centre``); ``None`` when the
+        group fixes nothing (the trivial group). The origin unless discovery found the buffer's
+        centre elsewhere (``params["centre"]``: its standard error per direction the group moves,
+        and whether it was snapped onto the origin)."""
+        c = _centre_params(self.params)
+        if c is None:
+            return None if self.group.is_finite and self.group.order == 1 else torch.zeros(self.dim, dtype=torch.float64)
+        return None if c["centre"] is None else torch.tensor(c["centre"], dtype=torch.float64)
+
+    def affine_elements(self) -> torch.Tensor:
+        """``(K, dim + 1, dim + 1)`` homogeneous matrices of the group's elements about
+        :attr:`centre`: ``[[g, (I - g) c], [0, 1]]`` (a continuous group: its discretisation to
+        8 turns per coset, as :meth:`~torchsym.Group.discretize`)."""
+        g = self.group.elements if self.group.is_finite else self.group.discretize(8).elements
+        g = g.double()
+        c = self.centre if self.centre is not None else torch.zeros(self.dim, dtype=torch.float64)
+        out = torch.zeros(g.shape[0], self.dim + 1, self.dim + 1, dtype=torch.float64)
+        out[:, : self.dim, : self.dim] = g
+        out[:, : self.dim, self.dim] = c - g @ c
+        out[:, self.dim, self.dim] = 1.0
+        return out
+
+    @property
     def candidates(self) -> list[Candidate]:
         """Every tested transformation."""
         return [c for fam in self.families for c in fam.candidates()]
@@ -277,6 +302,9 @@ class SymmetryReport:
             lines.append(f"  support: the hull grows {s['ratio']:.2f}x what sampling explains under the group "
                          f"(limit {s['limit']:g}): {verdict}")
         lines.append(f"  group: {self.group.name} (order {self.group.order})" + _frame_note(p.get("frame")))
+        note = _centre_note(_centre_params(p))
+        if note:
+            lines.append(f"  centre: {note}")
         shown = self.elements[:12]
         for e in shown:
             ax = "" if e.get("axis") is None else " axis (" + ", ".join(f"{c:+.3f}" for c in e["axis"]) + ")"
@@ -317,6 +345,37 @@ def _frame_note(frame: dict | None) -> str:
     if frame["refined"]:
         return f"; {err}, fitted (no exact frame within the error)"
     return f"; {err}, kept as found (the fitted frame failed the test)"
+
+
+def _centre_params(params: dict) -> dict | None:
+    """``params["centre"]`` when it holds what the report reads (older reports: ``None``)."""
+    c = params.get("centre")
+    if not isinstance(c, dict) or c.get("mode") not in ("auto", "given", "origin"):
+        return None
+    centre = c.get("centre")
+    if centre is not None and (not isinstance(centre, list) or not all(_is_number(x) for x in centre)):
+        return None
+    return c
+
+
+def _centre_note(c: dict | None) -> str:
+    """The centre line of the report: where the elements are about, and how sure that is."""
+    if c is None or c["centre"] is None:
+        return ""
+    se = c.get("stderr")
+    # as many decimals as the error resolves (one digit of it), else four significant figures
+    digits = None if not se or min(se) <= 0 else min(12, max(0, 1 - math.floor(math.log10(min(se)))))
+    point = "(" + ", ".join(f"{x:.4g}" if digits is None else f"{x:.{digits}f}" for x in c["centre"]) + ")"
+    pm = "" if not se else " ± " + ", ".join(f"{x:.2g}" for x in se) + " (per direction the group moves)"
+    if c["mode"] == "given":
+        return f"{point}, as given"
+    if c["mode"] == "origin":
+        return "the origin (centre=None)"
+    if c.get("snapped"):
+        dist = c.get("distance")
+        return ("the origin" + ("" if dist is None else f" (the estimate {dist:.2g} standard errors from it)")
+                + (f"; estimate{pm}" if pm else ""))
+    return f"{point}{pm}, estimated from the buffer's hull"
 
 
 def _check_elements(elements, dim, name: str = "elements") -> None:

@@ -4,6 +4,7 @@ workspace group on its observation and action that follow (:mod:`torchsym.envs.s
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -223,6 +224,15 @@ class EnvSymmetrySpec:
         if hit is None:
             hit = self._reps[key] = (self.obs_rep(group), self.act_rep(group))
         return hit
+
+    def with_origin(self, point) -> "EnvSymmetrySpec":
+        """A copy whose symmetry origin is the fixed world ``point`` (``(dim,)``), e.g. the centre
+        discovery found for an effector measured in world coordinates (``report.centre``):
+        positional fields are then measured from it before the group acts."""
+        p = np.asarray(point.detach().cpu().numpy() if isinstance(point, torch.Tensor) else point, dtype=np.float64)
+        if p.shape != (self.dim,) or not np.isfinite(p).all():
+            raise ValueError(f"point must be {self.dim} finite numbers for the {self.env_id} spec, got {point!r}")
+        return dataclasses.replace(self, origin=lambda env, p=p.copy(): p, _offset=None, _reps={})
 
     def origin_point(self, env=None) -> np.ndarray:
         """The symmetry origin, ``(dim,)`` world coordinates (makes the env once if needed)."""

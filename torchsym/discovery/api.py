@@ -10,7 +10,7 @@ import torch
 from .._checks import as_points, check_int, check_positive, check_unit_interval, resolve_device
 from .calibrated import calibrated_discover
 from .calibration import SPLITS
-from .centre import CENTRES, centre_params, locate_centre
+from .centre import CENTRES, centre_params, locate_centre, taken_about
 from .paper import paper_discover
 from .report import InconclusiveWarning, SymmetryReport
 from .scoring import point_sample
@@ -46,8 +46,8 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
 
     Args:
         points: ``(N, d)`` tensor or array, ``d`` = 2 or 3: the buffer (e.g. end-effector
-            positions an agent visited). The transformations fix the origin: centre the buffer
-            first or pass ``centre`` if its symmetry centre is elsewhere. Or a gymnasium env id with a registered
+            positions an agent visited). The transformations fix ``centre`` (estimated from the
+            buffer by default). Or a gymnasium env id with a registered
             end-effector abstraction (``"Reacher-v5"``, ``"InvertedPendulum-v5"``,
             ``"FetchPush-v4"``, or one of yours: :func:`torchsym.envs.register_effector`): the
             buffer is then collected by the paper's exploration actor.
@@ -149,8 +149,7 @@ def _check_centre(centre, d: int):
 def _paper(pts, epsilon, threshold, num_tests, inc, gen, seed, centre) -> SymmetryReport:
     """The paper's test about the origin, or about a given / estimated centre (opt-in)."""
     fit, origin = locate_centre(pts, centre, seed, "random")
-    moved = pts if origin is None else (pts.double() - origin.to(pts.device)).to(pts.dtype)
-    report = paper_discover(moved, epsilon, threshold, num_tests, inc, gen, seed)
+    report = paper_discover(taken_about(pts, origin), epsilon, threshold, num_tests, inc, gen, seed)
     if origin is not None:  # the figures show the buffer as given
         report.points = point_sample(pts, torch.Generator().manual_seed(seed))
     report.params["centre"] = centre_params(centre, fit, origin, report.group)

@@ -12,7 +12,7 @@ from ..transforms import describe_matrix, perpendicular, rotation_3d
 from ..groups import Group
 from .assemble import assemble_group, remembering
 from .calibration import ALPHA, BLOCKS, KNN, Calibration, Judgement, calibrate, decision_threshold
-from .centre import centre_params, locate_centre
+from .centre import centre_params, locate_centre, taken_about
 from .frame import orient_group
 from .support import support_check
 from .candidates import Family, grid_count, planar_families, spatial_families, symmetry_axis
@@ -71,7 +71,7 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, spli
     t0 = time.perf_counter()
     centre_fit, origin = locate_centre(given, centre, seed, split)
     centre_time = time.perf_counter() - t0
-    pts, unit = _distinct_unit(given if origin is None else (given.double() - origin.to(given.device)).to(given.dtype))
+    pts, unit = _distinct_unit(taken_about(given, origin))
     if epsilon is not None:
         epsilon = epsilon / unit
     n, d = pts.shape

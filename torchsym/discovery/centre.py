@@ -49,7 +49,7 @@ from .frame import f_quantile
 from .parts import parts_error
 
 __all__ = ["CENTRES", "MEAN_LEVEL", "ORIGIN_DISTANCE", "CentreFit", "centre_params", "fit_centre", "hull_centroid",
-           "locate_centre", "moved_directions"]
+           "locate_centre", "moved_directions", "taken_about"]
 
 ORIGIN_DISTANCE = 9.0  # standard errors (Mahalanobis) within which the origin is kept (docstring)
 MEAN_LEVEL = 1e-3  # the trajectory mean's region: Hotelling's at this level
@@ -87,7 +87,7 @@ def moved_directions(elements: torch.Tensor) -> torch.Tensor:
     eye = torch.eye(d, dtype=torch.float64)
     stacked = (eye - elements.detach().double().cpu()).reshape(-1, d)  # (K d, d)
     _, s, vh = torch.linalg.svd(stacked, full_matrices=False)
-    return vh[s > 1e-6 * max(float(s.max()), 1e-300)].T if float(s.max()) > 0 else torch.zeros(d, 0, dtype=torch.float64)
+    return vh[s > max(1e-6 * float(s.max()), 1e-300)].T  # (d, 0) when nothing moves
 
 
 def _inside(delta: torch.Tensor, cov: torch.Tensor, dof: int, kind: str) -> tuple[bool, float]:
@@ -128,14 +128,6 @@ class CentreFit:
     origin_inside: bool
     distance: float
     kind: str = "hull"
-
-    @property
-    def working(self) -> torch.Tensor:
-        """The point the buffer is taken about for discovery: the origin when it is within the
-        estimate's region (or nothing was estimated), else the estimate."""
-        if self.estimate is None or self.origin_inside:
-            return torch.zeros_like(self.covariance[0])
-        return self.estimate
 
     def settle(self, elements: torch.Tensor) -> dict:
         """The centre of the group ``elements`` (``(K, d, d)``): ``{"centre", "stderr", "snapped",
@@ -235,7 +227,14 @@ def locate_centre(points: torch.Tensor, centre, seed: int, split: str) -> tuple[
     n = points.shape[0]
     blocks = torch.arange(n) * _BLOCKS // n if split == "blocks" and n >= 2 * _BLOCKS else None
     fit = fit_centre(points, generator=gen, blocks=blocks)
-    return fit, (None if fit.estimate is None or fit.origin_inside else fit.working)
+    return fit, (None if fit.estimate is None or fit.origin_inside else fit.estimate)
+
+
+def taken_about(points: torch.Tensor, origin: torch.Tensor | None) -> torch.Tensor:
+    """``points - origin`` in the points' own dtype and device (the points themselves for ``None``)."""
+    if origin is None:
+        return points
+    return (points.double() - origin.to(points.device)).to(points.dtype)
 
 
 def centre_params(centre, fit: CentreFit | None, origin: torch.Tensor | None, group) -> dict:

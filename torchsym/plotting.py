@@ -1,4 +1,5 @@
-"""Figures of a :class:`~torchsym.discovery.report.SymmetryReport`, like the paper's Figs. 2-5.
+"""Figures of a :class:`~torchsym.discovery.report.SymmetryReport`, like the paper's Figs. 2-5, and
+of an :class:`~torchsym.discovery.online.OnlineReport` (:func:`plot_online`).
 
 One PNG with three kinds of panel:
 
@@ -20,7 +21,7 @@ import torch
 
 from ._io import atomic_write
 
-__all__ = ["plot_report"]
+__all__ = ["plot_report", "plot_online"]
 
 _GREEN, _RED, _BLUE = "#2ca02c", "#d62728", "#1f77b4"
 
@@ -162,6 +163,56 @@ def plot_report(report, path, *, dpi: int = 110) -> Path:
     ax.set_ylim(-0.02, 1.02)
     ax.legend(fontsize=5, loc="lower right")
     ax.set_title(f"confidence ({report.method})", fontsize=9)
+    fig.tight_layout()
+    try:
+        return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png", bbox_inches="tight"))
+    finally:
+        plt.close(fig)
+
+
+_STATUS_COLOURS = {"confirmed": _GREEN, "rejected": _RED, "revoked": "#ff7f0e", "pending": "#7f7f7f"}
+
+
+def plot_online(report, path, *, dpi: int = 110) -> Path:
+    """Write an online report's figure to ``path`` (PNG), atomically: each hypothesis from its
+    proposal to its decision, coloured by the outcome, and the confirmed group's order over the
+    stream."""
+    plt = _pyplot()
+    path = Path(path)
+    if path.suffix.lower() != ".png":
+        raise ValueError(f"path must end in .png, got {str(path)!r}")
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7.0, 4.8), sharex=True,
+                                      gridspec_kw={"height_ratios": [max(len(report.hypotheses), 1), 3]})
+    end = report.num_points
+    for i, h in enumerate(report.hypotheses):
+        stop = h["decided_at"] if h["decided_at"] is not None else end
+        colour = _STATUS_COLOURS.get(h["status"], "k")
+        top.plot([h["proposed_at"], stop], [i, i], color=colour, lw=4, solid_capstyle="butt")
+        if h.get("revoked_at") is not None:
+            top.plot([stop, h["revoked_at"]], [i, i], color=colour, lw=1.5)
+        top.text(h["proposed_at"], i + 0.3, f"#{h['index']} {h['group']} {h['status']}", fontsize=6)
+    top.set_ylim(-0.6, max(len(report.hypotheses), 1) - 0.2)
+    top.set_yticks([])
+    top.set_title(f"online discovery: {report.group.name} confirmed"
+                  + (f", decided at {report.decided_at:,} points" if report.decided_at else ", not decided"), fontsize=9)
+    # the confirmed group's order after each confirmation (the largest so far)
+    times, orders, best = [0], [1.0], 1.0
+    for e in report.events:
+        if e["event"] == "confirmed":
+            h = next(h for h in report.hypotheses if h["index"] == e["hypothesis"])
+            best = max(best, math.inf if h["order"] is None else h["order"])  # None: a continuous group
+            times.append(e["points"])
+            orders.append(best)
+    times.append(end)
+    orders.append(orders[-1])
+    shown = [o if math.isfinite(o) else 64.0 for o in orders]
+    bottom.step(times, shown, where="post", color=_BLUE)
+    bottom.set_yscale("log", base=2)
+    bottom.set_ylabel("confirmed order (inf shown as 64)", fontsize=7)
+    bottom.set_xlabel("points seen")
+    for ax in (top, bottom):
+        if report.decided_at:
+            ax.axvline(report.decided_at, color="k", ls="--", lw=1)
     fig.tight_layout()
     try:
         return atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=dpi, format="png", bbox_inches="tight"))

@@ -41,7 +41,7 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
              threshold: float | None = None, num_tests: int | None = None,
              angle_increment: float = 0.034, seed: int = 0, device=None, buffer_size: int | None = None,
              source: str = "explore", progress: bool = True, split: str | None = None,
-             centre=_DEFAULT) -> SymmetryReport:
+             centre=_DEFAULT, online: bool = False):
     """Find the rotations and reflections (about the buffer's centre) that map a point buffer into itself.
 
     Args:
@@ -86,9 +86,16 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
             :attr:`~SymmetryReport.centre` says where the elements are about, with its
             standard error in ``params["centre"]``; the group's matrices stay linear (element
             ``g`` maps ``x`` to ``g (x - c) + c``).
+        online: discover while the points arrive (:class:`~torchsym.discovery.online.
+            OnlineDiscovery`, an anytime-valid sequential test) and stop as soon as the group is
+            decided: with an env id, the exploration stops there (``buffer_size`` is then the
+            cap, default 20 000 points; :func:`torchsym.envs.explore_online`); with a buffer,
+            its rows are the stream, in batches of 500. Calibrated mode only.
 
     Returns:
-        A :class:`SymmetryReport`; ``report.group`` is the exact group found.
+        A :class:`SymmetryReport`; ``report.group`` is the exact group found. With
+        ``online=True``, an :class:`~torchsym.discovery.online.OnlineReport` (its ``group`` the
+        confirmed group, ``decided_at`` the points it took).
 
     The calibrated decision is three-way (:mod:`torchsym.discovery.calibration`): a candidate is
     accepted only when the buffer shows it is as good as the identity within a margin, rejected
@@ -111,6 +118,11 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
         raise ValueError(f"split must be one of {SPLITS} or None, got {split!r}")
     if split is not None and method == "paper":
         raise ValueError("split applies to method='calibrated' (the paper's test has no held-out half)")
+    if not isinstance(online, bool):
+        raise TypeError(f"online must be True or False, got {online!r}")
+    if online:
+        return _online(points, method, epsilon, threshold, num_tests, source, seed, device, buffer_size, progress,
+                       split, centre)
     if split is None:
         split = "blocks" if isinstance(points, str) and source == "explore" else "random"
     dev = resolve_device(device, points.device if isinstance(points, torch.Tensor) else None)
@@ -127,6 +139,42 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
     if not report.conclusive:
         warnings.warn(report.warning, InconclusiveWarning, stacklevel=2)
     return report
+
+
+def _online(points, method, epsilon, threshold, num_tests, source, seed, device, buffer_size, progress, split,
+            centre):
+    """``discover(..., online=True)``: an env explored until decided, or a buffer replayed as a stream."""
+    given = [name for name, v in (("epsilon", epsilon), ("threshold", threshold), ("num_tests", num_tests)) if v is not None]
+    if method != "calibrated" or given:
+        raise ValueError("online=True runs the calibrated sequential test: it takes no method='paper', "
+                         f"epsilon, threshold or num_tests (got method={method!r}{', ' if given else ''}{', '.join(given)})")
+    if source != "explore":
+        raise ValueError(f"online=True explores the env as it goes: source must be 'explore', got {source!r}")
+    from .online import OnlineDiscovery  # noqa: PLC0415 - online imports this module
+
+    if isinstance(points, str):
+        if split is not None or centre is not _DEFAULT:
+            raise ValueError("online=True with an env id splits in blocks about centre='auto'; pass a tracker to "
+                             "torchsym.envs.explore_online for other settings")
+        try:
+            from ..envs.online import explore_online  # noqa: PLC0415
+        except ImportError as exc:
+            raise ImportError("discover(env_id) needs the environments: pip install 'torchsym[envs]'") from exc
+        cap = 20_000 if buffer_size is None else check_int(buffer_size, "buffer_size", minimum=4)
+        return explore_online(points, max_points=cap, seed=seed, progress=progress)
+    if buffer_size is not None:
+        raise ValueError("buffer_size applies to an env id, not to a given point buffer")
+    pts = as_points(points, device=resolve_device(device, points.device if isinstance(points, torch.Tensor) else None))
+    tracker = OnlineDiscovery(pts.shape[1], seed=seed, split=split or "random",
+                              centre="auto" if centre is _DEFAULT else centre, device=pts.device)
+    for batch in pts.split(_ONLINE_BATCH):
+        tracker.update(batch)
+        if tracker.decided:
+            break
+    return tracker.report()
+
+
+_ONLINE_BATCH = 500  # rows per update when a buffer is replayed as a stream
 
 
 def _check_centre(centre, d: int):

@@ -8,6 +8,7 @@ step it takes a uniformly random one of the combinations.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import math
 import warnings
@@ -251,32 +252,41 @@ def _bar(total, progress, env_id):
 
 
 def _collect_single(env_id, eff, target, steps, seed, progress, max_steps, env_kwargs):
-    env = wrap_effector(make_env(env_id, **env_kwargs), eff)
     raw: list[np.ndarray] = []
+    ran = 0
+    with _bar(target, progress, env_id) as bar, contextlib.closing(
+            _stream(env_id, eff, steps, seed, max_steps, env_kwargs)) as stream:
+        for point, ran in stream:
+            raw.append(point)
+            bar.update(1)
+            if len(raw) >= target:
+                break
+    return raw, ran
+
+
+def _stream(env_id, eff, steps, seed, max_steps, env_kwargs):
+    """The actor's effector points in stream order, each with the env steps taken so far: the
+    reset's, then one per step (none for a terminated step's final state), then the next reset's."""
+    env = wrap_effector(make_env(env_id, **env_kwargs), eff)
     ran = 0
     try:
         actor = ExplorationActor(env.action_space, steps, seed=seed, env_id=env_id)
         env.action_space.seed(seed)
         _, info = env.reset(seed=seed)
-        raw.append(info["effector_point"])
+        yield info["effector_point"], ran
         after_reset = True
-        with _bar(target, progress, env_id) as bar:
-            bar.update(1)
-            while len(raw) < target and (max_steps is None or ran < max_steps):
-                _, _, terminated, truncated, info = env.step(actor.act(after_reset))
-                ran += 1
-                after_reset = False
-                if not terminated:
-                    raw.append(info["effector_point"])
-                    bar.update(1)
-                if terminated or truncated:
-                    _, info = env.reset()
-                    raw.append(info["effector_point"])
-                    bar.update(1)
-                    after_reset = True
+        while max_steps is None or ran < max_steps:
+            _, _, terminated, truncated, info = env.step(actor.act(after_reset))
+            ran += 1
+            after_reset = False
+            if not terminated:
+                yield info["effector_point"], ran
+            if terminated or truncated:
+                _, info = env.reset()
+                yield info["effector_point"], ran
+                after_reset = True
     finally:
         env.close()
-    return raw, ran
 
 
 def _collect_vector(env_id, eff, target, steps, seed, num_envs, progress, max_steps, env_kwargs):

@@ -1,0 +1,567 @@
+"""Online discovery: symmetries confirmed while the points arrive, with an anytime-valid guarantee.
+
+:class:`OnlineDiscovery` takes end-effector points in batches, as an agent produces them, and
+keeps two things apart:
+
+* **Proposals** (what to test). At ``first_proposal`` points, then every time the stream has
+  doubled, and again whenever every open hypothesis has been decided, the batch test
+  (:func:`torchsym.discover`, calibrated, centre ``"auto"``) runs on a sample of the points seen so
+  far (at most ``max_proposal``). A non-trivial group it finds becomes a *hypothesis*: its
+  elements, as affine maps about its centre, to be tested on the points that arrive **after** it
+  was proposed. The data that chose a hypothesis never tests it.
+* **Confirmation** (the sequential test). Each arriving point ``x`` is tested against a
+  reference (a uniform reservoir of at most ``max_reference`` earlier points, ``lag`` points
+  behind the stream: a point's own trajectory is not its reference). The tolerance is scale-free:
+  ``x`` is *hit* when its nearest reference point is within ``scale`` times its ``k``-th nearest
+  (``k = 8``), a ratio whose distribution does not depend on the density, so the resolution
+  follows the reference as it fills without recomputing anything. ``scale`` is set once, at the
+  first proposal, so that the identity hits 98 % of fresh points. For each element ``g`` the
+  paired difference ``d = miss(g x) - miss(x)`` is the evidence that ``g`` loses points the
+  identity keeps; its running mean has a :class:`~torchsym.discovery.sequential.ConfidenceSequence`.
+  An element is *accepted* the first time the sequence's upper bound falls below the margin
+  ``delta`` (0.06, the batch test's), *rejected* the first time its lower bound rises above it,
+  and never reconsidered. A hypothesis is *confirmed* when all of its elements are accepted,
+  rejected as soon as one is.
+
+**Guarantee.** Hypothesis ``k`` is tested at level ``alpha_k = alpha / (k (k + 1))``, which sums to
+``alpha`` over every hypothesis the stream will ever raise. The sequences are valid at all times,
+so however often :meth:`OnlineDiscovery.report` is read: with probability at least ``1 - alpha``
+no group with an element whose excess miss rate exceeds ``delta`` is ever confirmed, and no
+hypothesis whose elements are all within it is ever rejected. The excess is the running average
+of each point's conditional excess given the past, which is what a trajectory stream allows.
+
+**Decided** means nothing is pending and the latest proposal, on everything seen so far, was
+conclusive (no candidate left undecided) and raised nothing new: the stream has shown what it
+can. :attr:`OnlineDiscovery.confirmed_group` is the largest confirmed group (of equal orders, the
+one whose worst element has lost the fewest points since its confirmation); a proposal whose group is smaller than it, or one already under test, is not raised again.
+
+**Cost.** A batch of ``B`` points costs ``B`` times the open elements nearest-neighbour queries
+against the capped reference (a k-d tree on CPU, a chunked scan on CUDA), and the proposals, on
+at most ``max_proposal`` points each, are raised ``O(log N)`` times: nothing grows with the
+whole stream.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import torch
+
+from .._checks import as_points, check_int, resolve_device
+from .._io import atomic_write_text
+from ..groups import Group
+from .calibration import COVERAGE, MARGIN
+from .report import InconclusiveWarning
+from .sequential import ConfidenceSequence
+
+__all__ = ["OnlineDiscovery", "OnlineReport", "Hypothesis"]
+
+KNN = 8  # the k of the scale-free tolerance: nearest over k-th nearest reference point
+ALPHA = 1e-3  # the default probability of ever confirming a false group (or rejecting a true one)
+DELTA = MARGIN * COVERAGE  # the margin on the excess miss rate, as in the batch test (0.06)
+_MAX_SCALE = 0.95  # at 1 every point would hit (its nearest is never farther than its k-th)
+_REPROPOSE = 1.25  # a proposal after a decision waits until the stream has grown this much
+SPLITS = ("random", "blocks")
+
+
+@dataclass
+class Hypothesis:
+    """A group proposed from the points seen so far, tested on the points after it.
+
+    Attributes:
+        index: ``k``, its rank among the hypotheses (1 for the first).
+        group: the proposed group (linear, about ``centre``).
+        centre: ``(d,)`` float64 point its elements fix.
+        alpha: its level ``alpha / (k (k + 1))``.
+        proposed_at: points seen when it was proposed.
+        status: ``"pending"``, ``"confirmed"``, ``"rejected"`` or ``"revoked"`` (confirmed, then
+            refuted by the points after its confirmation).
+        decided_at: points seen when it was decided (``None`` while pending).
+        revoked_at: points seen when its confirmation was revoked (``None`` if it was not).
+        matrices, offsets: ``(K, d, d)`` and ``(K, d)``: its non-identity elements as
+            ``x -> g x + t`` (a continuous group: 8 turns per coset).
+        state: ``(K,)`` int8 per element: 1 accepted, -1 rejected, 0 open.
+        excess: ``(K, 2)`` the latest bounds on each element's excess miss rate.
+    """
+
+    index: int
+    group: Group
+    centre: torch.Tensor
+    alpha: float
+    proposed_at: int
+    matrices: torch.Tensor
+    offsets: torch.Tensor
+    sequence: ConfidenceSequence = field(repr=False)
+    state: torch.Tensor = field(repr=False)
+    excess: torch.Tensor = field(repr=False)
+    status: str = "pending"
+    decided_at: int | None = None
+    revoked_at: int | None = None
+
+    @property
+    def worst_excess(self) -> float:
+        """The largest estimated excess miss rate among its elements (the middle of the latest
+        bounds; since the confirmation for a confirmed one)."""
+        return float(self.excess.mean(1).max()) if self.excess.numel() else 0.0
+
+    @property
+    def points(self) -> int | None:
+        """Points between proposal and decision (``None`` while pending)."""
+        return None if self.decided_at is None else self.decided_at - self.proposed_at
+
+    def to_dict(self) -> dict:
+        order = _order(self.group)
+        return {"index": self.index, "group": self.group.name, "order": int(order) if math.isfinite(order) else None,
+                "centre": self.centre.tolist(), "alpha": self.alpha, "proposed_at": self.proposed_at,
+                "status": self.status, "decided_at": self.decided_at, "points": self.points,
+                "revoked_at": self.revoked_at,
+                "elements": int(self.state.numel()), "accepted": int((self.state == 1).sum()),
+                "rejected": int((self.state == -1).sum()),
+                "worst_excess": self.worst_excess,
+                "generators": self.group.generators.tolist() if self.group.is_finite else None}
+
+
+def _order(group: Group) -> float:
+    return float(group.order)
+
+
+@dataclass
+class OnlineReport:
+    """What :class:`OnlineDiscovery` has decided so far (a snapshot; JSON with :meth:`save`).
+
+    Attributes:
+        dim: 2 or 3.
+        num_points: points seen.
+        group: the confirmed group (trivial until one is confirmed).
+        centre: ``(d,)`` the point its elements fix (``None`` for the trivial group).
+        decided: nothing pending and the latest proposal conclusive (see the module).
+        decided_at: points seen when the stream was first decided (``None`` if never).
+        steps: env steps behind the points, when a collector counted them (else ``None``).
+        hypotheses: every hypothesis as a dict (group, centre, proposed_at, status,
+            decided_at, points).
+        events: ``{"points", "event", "group", "hypothesis"}`` in order: every proposal and
+            decision.
+        params: ``alpha``, ``delta``, ``scale``, ``lag``, ``max_reference``, ...
+    """
+
+    dim: int
+    num_points: int
+    group: Group
+    centre: torch.Tensor | None
+    decided: bool
+    decided_at: int | None
+    hypotheses: list[dict]
+    events: list[dict]
+    params: dict
+    steps: int | None = None
+
+    @property
+    def conclusive(self) -> bool:
+        """As :attr:`SymmetryReport.conclusive`: the same as :attr:`decided`."""
+        return self.decided
+
+    @property
+    def undecided(self) -> list[dict]:
+        """The hypotheses still pending."""
+        return [h for h in self.hypotheses if h["status"] == "pending"]
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self) | {"group": self.group.name}
+        d["group_generators"] = self.group.generators.tolist() if self.group.is_finite else None
+        d["centre"] = None if self.centre is None else self.centre.tolist()
+        return d
+
+    def save(self, path) -> Path:
+        """Write the report as JSON (atomically)."""
+        return atomic_write_text(path, json.dumps(self.to_dict()))
+
+    def plot(self, path, *, dpi: int = 110) -> Path:
+        """The hypotheses over the stream and the confirmed group's order (see :mod:`torchsym.plotting`)."""
+        from ..plotting import plot_online
+
+        return plot_online(self, path, dpi=dpi)
+
+    def __str__(self) -> str:
+        state = (f"decided at {self.decided_at:,} points" if self.decided
+                 else "not decided" + (f" (was at {self.decided_at:,})" if self.decided_at else ""))
+        steps = "" if self.steps is None else f", {self.steps:,} env steps"
+        lines = [f"OnlineReport: {self.dim}-D stream of {self.num_points:,} points{steps}; {state}",
+                 f"  confirmed group: {self.group.name}"
+                 + ("" if self.centre is None else " about (" + ", ".join(f"{c:+.4f}" for c in self.centre) + ")"),
+                 f"  alpha {self.params['alpha']:g} over every hypothesis, margin {self.params['delta']:.3f}"]
+        for h in self.hypotheses:
+            took = "" if h["points"] is None else f" after {h['points']:,} points"
+            lines.append(f"    #{h['index']} {h['group']:<6} proposed at {h['proposed_at']:>7,}: "
+                         f"{h['status']}{took} ({h['accepted']}/{h['elements']} elements accepted)")
+        return "\n".join(lines)
+
+
+class OnlineDiscovery:
+    """Confirm an effector's symmetries while its points arrive (see the module for the method).
+
+    Args:
+        dim: 2 or 3, the points' dimension.
+        alpha: probability of ever confirming a false group, over the whole stream (default 1e-3).
+        seed: seed of every random draw (reservoir, proposals).
+        split: how proposals split their sample, as :func:`torchsym.discover`'s ``split``:
+            ``"random"`` for independent points, ``"blocks"`` for a stream along trajectories.
+        lag: points a point waits before it joins the reference: at least an episode's length
+            for a stream along trajectories, so a test point's own trajectory is not what it is
+            compared against (default 0: independent points).
+        max_reference: the reference reservoir's size (a uniform sample of the stream).
+        max_proposal: at most this many points per proposal.
+        first_proposal: points before the first proposal.
+        centre: the proposals' ``centre`` (``"auto"``, ``None`` for the origin, or a point).
+        thin: ``thin(points, k) -> (m, dim)``, how a proposal picks its sample from the points seen
+            (``(n, dim)``, in stream order; ``k = min(n, max_proposal)``). Default: ``k`` at random.
+            For a raw exploration stream, dense near the reset pose, a subsample with wide
+            coverage (:func:`torchsym.envs.coverage_subsample`) is what the batch test needs.
+        device: where the tests run (default CPU).
+
+    Example:
+        >>> import torch
+        >>> tracker = OnlineDiscovery(2, seed=0)
+        >>> square = torch.rand(20_000, 2, generator=torch.Generator().manual_seed(0)) * 2 - 1
+        >>> for batch in square.split(1000):
+        ...     _ = tracker.update(batch)
+        >>> tracker.confirmed_group.name, tracker.decided
+        ('D4', True)
+    """
+
+    def __init__(self, dim: int, *, alpha: float = ALPHA, seed: int = 0, split: str = "random", lag: int = 0,
+                 max_reference: int = 8192, max_proposal: int = 4096, first_proposal: int = 500,
+                 centre="auto", thin=None, device=None):
+        if isinstance(dim, bool) or dim not in (2, 3):
+            raise ValueError(f"dim must be 2 or 3, got {dim!r}")
+        if isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or not 0 < alpha < 1:
+            raise ValueError(f"alpha must be a number in (0, 1), got {alpha!r}")
+        if split not in SPLITS:
+            raise ValueError(f"split must be one of {SPLITS}, got {split!r}")
+        self.dim, self.alpha, self.split = dim, float(alpha), split
+        self.seed = check_int(seed, "seed", minimum=0, allow_none=False)
+        self.lag = check_int(lag, "lag", minimum=0, allow_none=False)
+        self.max_reference = check_int(max_reference, "max_reference", minimum=2 * KNN, allow_none=False)
+        self.max_proposal = check_int(max_proposal, "max_proposal", minimum=64, allow_none=False)
+        self.first_proposal = check_int(first_proposal, "first_proposal", minimum=64, allow_none=False)
+        from .api import _check_centre  # noqa: PLC0415 - api imports this module's peers
+
+        self.centre = _check_centre(centre, dim)
+        if thin is not None and not callable(thin):
+            raise TypeError(f"thin must be None or a callable (points, k) -> points, got {type(thin).__name__}")
+        self.thin = thin
+        self.device = resolve_device(device)
+        self.hypotheses: list[Hypothesis] = []
+        self.events: list[dict] = []
+        self.num_points = 0
+        self.scale: float | None = None
+        self.decided_at: int | None = None
+        self._gen = torch.Generator().manual_seed(self.seed)
+        self._ref = torch.zeros(0, dim, dtype=torch.float64, device=self.device)
+        self._ref_arrival = torch.zeros(0, dtype=torch.long)
+        self._entered = 0  # points that ever entered the reservoir
+        self._queue = torch.zeros(0, dim, dtype=torch.float64, device=self.device)  # waiting out the lag
+        self._next_proposal = self.first_proposal
+        self._last_proposal: int | None = None
+        self._last_raised = 0  # hypotheses the latest proposal raised
+        self._resolved_since = False
+
+    # --- the stream --------------------------------------------------------------------------
+    def update(self, points) -> list[dict]:
+        """Take a batch of ``(B, dim)`` points (in stream order); return the events it caused."""
+        pts = as_points(points, device=self.device, min_points=1).to(torch.float64)
+        if pts.shape[1] != self.dim:
+            raise ValueError(f"points must have {self.dim} columns (this tracker's dim), got {pts.shape[1]}")
+        start = len(self.events)
+        self._test(pts)
+        self._enqueue(pts)
+        self.num_points += pts.shape[0]
+        n = self.num_points
+        due = n >= self._next_proposal
+        again = (self._resolved_since and not self._open() and self._last_proposal is not None
+                 and n >= _REPROPOSE * self._last_proposal)
+        if due or again:
+            self._propose()
+        return self.events[start:]
+
+    @property
+    def confirmed_group(self) -> Group:
+        """The largest confirmed group (trivial until one is confirmed)."""
+        best = self._best()
+        return Group.trivial(self.dim) if best is None else best.group
+
+    @property
+    def undecided(self) -> list[Hypothesis]:
+        """The hypotheses still under test."""
+        return self._open()
+
+    @property
+    def decided(self) -> bool:
+        """Nothing pending, and the latest proposal raised nothing new."""
+        return self._last_proposal is not None and not self._last_raised and not self._open()
+
+    def report(self) -> OnlineReport:
+        """A snapshot of what is decided now."""
+        best = self._best()
+        return OnlineReport(
+            dim=self.dim, num_points=self.num_points, group=self.confirmed_group,
+            centre=None if best is None else best.centre.clone(), decided=self.decided, decided_at=self.decided_at,
+            hypotheses=[h.to_dict() for h in self.hypotheses], events=[dict(e) for e in self.events],
+            params={"alpha": self.alpha, "delta": DELTA, "scale": self.scale, "knn": KNN, "lag": self.lag,
+                    "max_reference": self.max_reference, "max_proposal": self.max_proposal,
+                    "first_proposal": self.first_proposal, "split": self.split, "seed": self.seed})
+
+    # --- internals ---------------------------------------------------------------------------
+    def _open(self) -> list[Hypothesis]:
+        return [h for h in self.hypotheses if h.status == "pending"]
+
+    def _best(self) -> Hypothesis | None:
+        done = [h for h in self.hypotheses if h.status == "confirmed"]
+        # the largest; of equal order, the one whose worst element loses the fewest points since
+        # its confirmation (a thin buffer confirms near-symmetries within the margin beside the
+        # symmetry: the symmetry's excess tends to 0, theirs does not)
+        return max(done, key=lambda h: (_order(h.group), -h.worst_excess, h.index)) if done else None
+
+    def _event(self, event: str, hyp: Hypothesis | None, group: str, at: int | None = None) -> None:
+        self.events.append({"points": self.num_points if at is None else at, "event": event, "group": group,
+                            "hypothesis": None if hyp is None else hyp.index})
+
+    def _test(self, pts: torch.Tensor) -> None:
+        """Feed each open hypothesis's sequences with the batch's paired misses, in stream order."""
+        open_ = [h for h in self.hypotheses if h.status in ("pending", "confirmed")]
+        if not open_ or self.scale is None or self._ref.shape[0] < KNN:
+            return
+        mats = torch.cat([h.matrices for h in open_]).to(pts)
+        offs = torch.cat([h.offsets for h in open_]).to(pts)
+        images = torch.einsum("kij,bj->bki", mats, pts) + offs[None]  # (B, K, d)
+        ratio = knn_ratio(torch.cat([pts, images.reshape(-1, self.dim)]), self._ref)
+        miss = ratio > self.scale
+        b = pts.shape[0]
+        diff = (miss[b:].reshape(b, -1).double() - miss[:b, None].double())  # (B, K)
+        col = 0
+        for h in open_:
+            k = h.matrices.shape[0]
+            self._advance(h, diff[:, col : col + k])
+            col += k
+
+    def _advance(self, h: Hypothesis, diff: torch.Tensor) -> None:
+        lower, upper = h.sequence.update(diff)
+        lower, upper = lower.cpu(), upper.cpu()
+        h.excess = torch.stack([lower[-1], upper[-1]], dim=1)
+        base = self.num_points + 1  # the batch's first point is the stream's (num_points + 1)-th
+        t = diff.shape[0]
+        idx = torch.arange(t)[:, None]
+        first_rej = torch.where(lower > DELTA, idx, t + 1).amin(0)  # (K,)
+        if h.status == "confirmed":  # watched: a confirmation the growing resolution refutes is revoked
+            if bool((first_rej <= t).any()):
+                h.status, h.revoked_at = "revoked", base + int(first_rej.min())
+                self._event("revoked", h, h.group.name, h.revoked_at)
+            return
+        first_acc = torch.where(upper < DELTA, idx, t + 1).amin(0)
+        open_el = h.state == 0
+        acc = open_el & (first_acc < first_rej)
+        rej = open_el & (first_rej < first_acc)
+        if not (acc | rej).any():
+            return
+        h.state = torch.where(acc, torch.ones_like(h.state), torch.where(rej, -torch.ones_like(h.state), h.state))
+        if rej.any():
+            h.status, h.decided_at = "rejected", base + int(first_rej[rej].min())
+        elif (h.state == 1).all():
+            h.status, h.decided_at = "confirmed", base + int(first_acc[acc].max())
+            # watched from here on by a fresh sequence at the same level: a true symmetry is
+            # revoked with probability at most alpha_k, a near-symmetry outside the margin
+            # once the reference resolves it
+            h.sequence = ConfidenceSequence(h.state.numel(), h.alpha, low=-1.0, high=1.0, device=self.device)
+        else:
+            return
+        self._event(h.status, h, h.group.name, h.decided_at)
+        self._resolved_since = True
+
+    def _enqueue(self, pts: torch.Tensor) -> None:
+        """Queue the batch; points ``lag`` behind the stream join the reservoir."""
+        queue = torch.cat([self._queue, pts])
+        cut = max(queue.shape[0] - self.lag, 0)
+        self._queue = queue[cut:]
+        release = queue[:cut]
+        if release.shape[0] == 0:
+            return
+        arrival = torch.arange(self.num_points + pts.shape[0] - queue.shape[0],
+                               self.num_points + pts.shape[0] - queue.shape[0] + cut)
+        free = max(self.max_reference - self._ref.shape[0], 0)
+        head, tail = release[:free], release[free:]
+        self._ref = torch.cat([self._ref, head])
+        self._ref_arrival = torch.cat([self._ref_arrival, arrival[:free]])
+        if tail.shape[0]:  # reservoir sampling: the i-th point to enter replaces a slot w.p. cap / i
+            i = torch.arange(self._entered + free + 1, self._entered + release.shape[0] + 1, dtype=torch.float64)
+            keep = torch.rand(i.shape[0], generator=self._gen, dtype=torch.float64) < self.max_reference / i
+            slots = torch.randint(self.max_reference, (i.shape[0],), generator=self._gen)
+            rows = keep.nonzero().flatten()  # into tail
+            last = torch.full((self.max_reference,), -1, dtype=torch.long).scatter_reduce(
+                0, slots[rows], rows, "amax")  # several draws on one slot: the latest point keeps it
+            taken = (last >= 0).nonzero().flatten()
+            src = last[taken]
+            self._ref[taken.to(self.device)] = tail[src.to(self.device)]
+            self._ref_arrival[taken] = arrival[free:][src]
+        self._entered += release.shape[0]
+
+    def _sample(self) -> torch.Tensor:
+        """At most ``max_proposal`` of the points seen (reservoir and queue), in stream order."""
+        pts = torch.cat([self._ref, self._queue])
+        arrival = torch.cat([self._ref_arrival, torch.arange(self.num_points - self._queue.shape[0], self.num_points)])
+        pts = pts[torch.argsort(arrival).to(self.device)]
+        k = min(pts.shape[0], self.max_proposal)
+        if self.thin is not None:
+            return as_points(self.thin(pts, k), name="thin(points, k)", device=self.device).to(torch.float64)
+        if pts.shape[0] > k:  # k at random, kept in stream order
+            pick = torch.randperm(pts.shape[0], generator=self._gen)[:k].sort().values
+            pts = pts[pick.to(self.device)]
+        return pts
+
+    def _calibrate(self) -> None:
+        """``scale``: the identity hits 98 % of fresh points (the later half of the reservoir, in
+        stream order, against the earlier half)."""
+        order = torch.argsort(self._ref_arrival).to(self.device)
+        ref = self._ref[order]
+        half = ref.shape[0] // 2
+        ratio = knn_ratio(ref[half:], ref[:half])
+        self.scale = min(float(torch.quantile(ratio, COVERAGE)), _MAX_SCALE)
+
+    def _propose(self) -> None:
+        from .api import discover  # noqa: PLC0415 - api imports this module's peers
+
+        n = self.num_points
+        if self.scale is None:
+            if self._ref.shape[0] < 4 * KNN:
+                self._next_proposal = 2 * n
+                return
+            self._calibrate()
+        self._last_proposal, self._resolved_since = n, False
+        self._next_proposal = max(2 * n, self._next_proposal)
+        sample = self._sample()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", InconclusiveWarning)
+            found = discover(sample, seed=self.seed + len(self.hypotheses) + 1, progress=False, split=self.split,
+                             centre=self.centre, device=self.device)
+        centre = _about(found)
+        spread = float((sample - sample.mean(0)).pow(2).sum(1).mean().sqrt())
+        raised = 0
+        for group in _proposed_groups(found):
+            if not self._covered(group, centre, _CENTRE_TOL * spread):
+                self._raise(group, centre)
+                raised += 1
+        if not raised:
+            self._event("proposed", None, found.group.name)
+        self._last_raised = raised
+        if self.decided and self.decided_at is None:
+            self.decided_at = n
+            self._event("decided", self._best(), self.confirmed_group.name)
+
+    def _covered(self, group: Group, centre: torch.Tensor, tol: float) -> bool:
+        """Tested already: a hypothesis about nearly the same centre that holds every generator of
+        ``group`` (of the same order, or confirmed and larger). A rejected or revoked one counts: the
+        same elements are not raised again."""
+        for h in self.hypotheses:
+            larger = _order(h.group) > _order(group) and h.status == "confirmed"
+            if not (larger or h.group.name == group.name):
+                continue
+            if float((h.centre - centre.cpu()).norm()) > tol:
+                continue
+            gens = group.generators if group.is_finite else group.discretize(8).generators
+            if all(h.group.contains(g, atol=_MATRIX_TOL) for g in gens):
+                return True
+        return False
+
+    def _raise(self, group: Group, centre: torch.Tensor) -> None:
+        k = len(self.hypotheses) + 1
+        mats = _check_elements(group, torch.Generator().manual_seed(self.seed * 1009 + k))
+        d = self.dim
+        eye = torch.eye(d, dtype=torch.float64)
+        mats = mats[(mats - eye).flatten(1).abs().amax(1) > 1e-9]  # the identity is the baseline
+        c = centre.to(torch.float64).cpu()
+        offs = c[None] - mats @ c  # x -> g (x - c) + c
+        alpha = self.alpha / (k * (k + 1))
+        kk = mats.shape[0]
+        h = Hypothesis(index=k, group=group, centre=c, alpha=alpha, proposed_at=self.num_points,
+                       matrices=mats.to(self.device), offsets=offs.to(self.device),
+                       sequence=ConfidenceSequence(kk, alpha, low=-1.0, high=1.0, device=self.device),
+                       state=torch.zeros(kk, dtype=torch.int8), excess=torch.zeros(kk, 2, dtype=torch.float64))
+        self.hypotheses.append(h)
+        self._event("proposed", h, group.name)
+
+
+_CENTRE_TOL = 0.02  # of the sample's RMS radius: two proposals' centres closer than this are one
+_MATRIX_TOL = 0.02  # max-abs entries: about a degree
+# An undecided candidate is raised when it generates, with the group, at most this many elements
+# (Oh's 48): a rotation by no simple angle "closes" only to a long cycle that snapping forced.
+_MAX_CLOSURE = 48
+
+
+def _check_elements(group: Group, generator: torch.Generator) -> torch.Tensor:
+    """``(K, d, d)`` float64 elements that stand for ``group`` in the test: a finite group's own; for
+    a continuous one, turns by random angles (about a random axis for SO(3)/O(3)) times each coset
+    representative. Random, because turns by ``2 pi k / 8`` about the coordinate axes are
+    symmetries of an aligned cube or octagonal prism: such a check would confirm O(3) on a cube."""
+    if group.is_finite:
+        return group.elements.to(torch.float64)
+    algebra = group.lie_algebra.to(torch.float64)  # (m, d, d)
+    count = _CHECK_TURNS if algebra.shape[0] == 1 else 2 * _CHECK_TURNS
+    mix = torch.randn(count, algebra.shape[0], generator=generator, dtype=torch.float64)
+    mix = mix / mix.norm(dim=1, keepdim=True)  # a random axis (in 2-D and about one axis: +-1)
+    angle = 0.2 + torch.rand(count, generator=generator, dtype=torch.float64) * (2 * math.pi - 0.4)
+    turns = torch.linalg.matrix_exp(torch.einsum("k,km,mij->kij", angle, mix, algebra))
+    reps = group.coset_representatives.to(torch.float64)
+    return torch.cat([turns @ h for h in reps])
+
+
+_CHECK_TURNS = 8  # random turns per coset of a continuous group (twice as many for SO(3))
+
+
+def _about(found) -> torch.Tensor:
+    """The point a batch report's elements and undecided candidates are about: its centre, or for
+    the trivial group the working point its candidates were judged about."""
+    if found.centre is not None:
+        return found.centre.to(torch.float64).cpu()
+    c = found.params.get("centre") or {}
+    point = c.get("working") if c.get("mode") == "auto" else None
+    return torch.tensor(point if point is not None else [0.0] * found.dim, dtype=torch.float64)
+
+
+def _proposed_groups(found) -> list[Group]:
+    """What a batch report asks the stream to test: its group (when not trivial), and for each
+    candidate it left undecided the group that candidate generates with it (when that closes)."""
+    groups = [] if _order(found.group) == 1 else [found.group]
+    if not found.group.is_finite:
+        return groups
+    gens = found.group.generators if found.group.order > 1 else found.group.elements[:0]
+    for u in found.undecided:
+        m = torch.tensor(u["matrix"], dtype=torch.float64)
+        try:
+            groups.append(Group.from_matrices(torch.cat([gens.double(), m[None]]), max_size=_MAX_CLOSURE))
+        except ValueError:
+            continue  # generates no finite group (a rotation by no 2 pi k / n): nothing to confirm
+    return groups
+
+
+def knn_ratio(queries: torch.Tensor, reference: torch.Tensor, k: int = KNN) -> torch.Tensor:
+    """``(M, d) -> (M,)``: each query's nearest reference point's distance over its ``k``-th's.
+
+    On CPU by a k-d tree (scipy), elsewhere by a chunked scan on the tensors' device. A query on
+    ``k`` or more copies of one point has ratio 0 (it is there)."""
+    k = min(k, reference.shape[0])
+    if queries.shape[0] == 0:
+        return queries.new_zeros(0)
+    if queries.device.type == "cpu":
+        from scipy.spatial import cKDTree  # noqa: PLC0415 - scipy.spatial's import is slow; see frame.py
+
+        dist, _ = cKDTree(reference.double().numpy()).query(queries.double().numpy(), k=[1, k])
+        dist = torch.from_numpy(dist).to(queries.dtype)
+    else:
+        chunk = max(1, (1 << 22) // reference.shape[0])
+        dist = torch.cat([torch.cdist(queries[i : i + chunk], reference).topk(k, dim=1, largest=False).values[:, [0, -1]]
+                          for i in range(0, queries.shape[0], chunk)])
+    near, kth = dist[:, 0], dist[:, 1]
+    return torch.where(kth > 0, near / kth.clamp_min(torch.finfo(dist.dtype).tiny), torch.zeros_like(near))

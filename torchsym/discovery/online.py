@@ -533,16 +533,19 @@ def _about(found) -> torch.Tensor:
 def _proposed_groups(found) -> list[Group]:
     """What a batch report asks the stream to test: its group (when not trivial), and for each
     candidate it left undecided the group that candidate generates with it (when that closes)."""
-    groups = [] if _order(found.group) == 1 else [found.group]
-    if not found.group.is_finite:
-        return groups
-    gens = found.group.generators if found.group.order > 1 else found.group.elements[:0]
+    group = found.group
+    groups = [] if _order(group) == 1 else [group]
     for u in found.undecided:
         m = torch.tensor(u["matrix"], dtype=torch.float64)
         try:
-            groups.append(Group.from_matrices(torch.cat([gens.double(), m[None]]), max_size=_MAX_CLOSURE))
+            if group.is_finite:
+                gens = group.generators.double() if group.order > 1 else torch.zeros(0, *m.shape, dtype=m.dtype)
+                groups.append(Group.from_matrices(torch.cat([gens, m[None]]), max_size=_MAX_CLOSURE))
+            elif group.axis is not None or group.dim == 2:  # the turns with one more coset
+                extra = torch.cat([group.coset_representatives[1:].double(), m[None]])
+                groups.append(Group.continuous(axis=group.axis, extra=extra, dim=group.dim))
         except ValueError:
-            continue  # generates no finite group (a rotation by no 2 pi k / n): nothing to confirm
+            continue  # generates no group torchsym represents (a rotation by no 2 pi k / n): nothing to confirm
     return groups
 
 

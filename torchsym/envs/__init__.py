@@ -27,6 +27,7 @@ from .effectors import (
 )
 from .explore import ExplorationActor, collect, make_env, wrap_effector
 from .kinematics import sample_kinematics
+from .online import explore_online
 from .specs import EnvSymmetrySpec, get_spec, register_spec, registered_specs
 from .verify import DynamicsReport, verify
 

@@ -5,7 +5,8 @@ buffer of end-effector positions into itself; ``report.group`` is the exact matr
 generate, with the representations that equivariant layers are built from.
 """
 
-from .discovery import Candidate, InconclusiveWarning, SymmetryReport, discover, soft_confidence
+from .discovery import (Candidate, InconclusiveWarning, OnlineDiscovery, OnlineReport, SymmetryReport, discover,
+                        soft_confidence)
 from .envs.verify import DynamicsReport, verify
 from .groups import Group
 from .nn import EquivariantLinear, EquivariantMLP, check_equivariance
@@ -16,6 +17,8 @@ __version__ = "0.1.0"
 
 __all__ = [
     "discover",
+    "OnlineDiscovery",
+    "OnlineReport",
     "soft_confidence",
     "verify",
     "DynamicsReport",

@@ -1,7 +1,8 @@
 """Symmetry discovery: candidate families, the paper's and the calibrated test, reports."""
 
 from .api import discover
+from .online import OnlineDiscovery, OnlineReport
 from .report import Candidate, FamilyResult, InconclusiveWarning, SymmetryReport
 from .soft import soft_confidence
 
-__all__ = ["discover", "soft_confidence", "SymmetryReport", "Candidate", "FamilyResult", "InconclusiveWarning"]
+__all__ = ["discover", "OnlineDiscovery", "OnlineReport", "soft_confidence", "SymmetryReport", "Candidate", "FamilyResult", "InconclusiveWarning"]

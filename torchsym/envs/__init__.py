@@ -44,6 +44,7 @@ __all__ = [
     "collect",
     "coverage",
     "coverage_subsample",
+    "explore_online",
     "farthest_point_subsample",
     "get_effector",
     "get_spec",

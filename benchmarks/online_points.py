@@ -1,0 +1,88 @@
+"""Points and env steps online discovery needs to decide, against the paper's batch buffers.
+
+    .venv/bin/python benchmarks/online_points.py [--seeds 5] [--envs InvertedPendulum-v5,Reacher-v5]
+                                                 [--cap 20000] [--json OUT]
+
+For each env and seed, ``torchsym.envs.explore_online`` runs the paper's exploration actor and
+stops when the tracker is decided (or at ``--cap`` points). Reported per env: how often it
+decided, how often the confirmed group is the right one (InvertedPendulum: holds the cart
+mirror x -> -x; Reacher: O(2); FetchPush: holds the left/right mirror y -> -y, the group the
+batch test finds on the kinematic workspace), the median and range of the points and env steps
+it took (over decided seeds), and the batch baseline: the paper's buffer size times the
+oversampling ``collect`` uses to fill it (the env steps a batch buffer costs). Seeds 500+ (not
+used in development).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+
+import torch
+
+from torchsym.envs import explore_online
+from torchsym.envs.explore import EXPLORATION_DEFAULTS, OVERSAMPLE
+
+PAPER_BUFFER = {"InvertedPendulum-v5": 1000, "Reacher-v5": 1000, "FetchPush-v4": 5000}
+SEED0 = 500
+
+
+def _right(env_id: str, group) -> bool:
+    if env_id == "Reacher-v5":
+        return group.name == "O(2)"
+    if group.order == 1:
+        return False
+    d = group.dim
+    flip = 0 if env_id == "InvertedPendulum-v5" else 1  # the cart's x; the gripper's y
+    mirror = torch.eye(d, dtype=torch.float64)
+    mirror[flip, flip] = -1.0
+    return group.contains(mirror, atol=0.02)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--envs", default=",".join(PAPER_BUFFER))
+    ap.add_argument("--cap", type=int, default=20_000)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    rows = []
+    for env_id in args.envs.split(","):
+        runs = []
+        for seed in range(SEED0, SEED0 + args.seeds):
+            t0 = time.perf_counter()
+            rep = explore_online(env_id, seed=seed, max_points=args.cap, progress=False)
+            runs.append({"seed": seed, "group": rep.group.name, "right": _right(env_id, rep.group),
+                         "decided_at": rep.decided_at, "points": rep.num_points, "steps": rep.steps,
+                         "hypotheses": len(rep.hypotheses), "seconds": time.perf_counter() - t0})
+            print(f"  {env_id} seed {seed}: {rep.group.name} right={runs[-1]['right']} decided_at={rep.decided_at} "
+                  f"steps={rep.steps} ({runs[-1]['seconds']:.1f} s)", flush=True)
+        decided = [r for r in runs if r["decided_at"] is not None]
+        oversample = EXPLORATION_DEFAULTS.get(env_id, {}).get("oversample", OVERSAMPLE)
+        batch = PAPER_BUFFER[env_id]
+        row = {"env": env_id, "seeds": len(runs), "decided": len(decided), "right": sum(r["right"] for r in runs),
+               "right_and_decided": sum(r["right"] for r in decided),
+               "points_median": statistics.median([r["points"] for r in decided]) if decided else None,
+               "points_range": [min(r["points"] for r in decided), max(r["points"] for r in decided)] if decided else None,
+               "steps_median": statistics.median([r["steps"] for r in decided]) if decided else None,
+               "steps_range": [min(r["steps"] for r in decided), max(r["steps"] for r in decided)] if decided else None,
+               "batch_buffer": batch, "batch_steps": int(batch * oversample),
+               "seconds_median": statistics.median(r["seconds"] for r in runs), "runs": runs}
+        rows.append(row)
+    print("\n| env | decided | right group | points to decide, median [range] | env steps, median [range] "
+          "| paper's batch buffer (env steps) | seconds, median |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        pts = "-" if r["points_median"] is None else f"{r['points_median']:,.0f} [{r['points_range'][0]:,}-{r['points_range'][1]:,}]"
+        stp = "-" if r["steps_median"] is None else f"{r['steps_median']:,.0f} [{r['steps_range'][0]:,}-{r['steps_range'][1]:,}]"
+        print(f"| {r['env']} | {r['decided']}/{r['seeds']} | {r['right']}/{r['seeds']} | {pts} | {stp} | "
+              f"{r['batch_buffer']:,} ({r['batch_steps']:,}) | {r['seconds_median']:.1f} |")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(rows, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()

@@ -39,6 +39,7 @@ nav:
   - Getting started: getting-started.md
   - Concepts:
       - The two methods: discovery.md
+      - Online discovery: online.md
       - Groups and representations: groups.md
       - Symmetry in learning: rl.md
       - Layout of the package: layout.md

@@ -19,15 +19,17 @@ keeps two things apart:
   paired difference ``d = miss(g x) - miss(x)`` is the evidence that ``g`` loses points the
   identity keeps; its running mean has a :class:`~torchsym.discovery.sequential.ConfidenceSequence`.
   An element is *accepted* the first time the sequence's upper bound falls below the margin
-  ``delta`` (0.06, the batch test's), *rejected* the first time its lower bound rises above it,
-  and never reconsidered. A hypothesis is *confirmed* when all of its elements are accepted,
+  ``delta`` (0.06, the batch test's), *rejected* the first time its lower bound rises above
+  ``delta / 2`` (between the two an indifference zone: either may come first, so every
+  hypothesis is decided in finite time), and never reconsidered. A hypothesis is *confirmed* when all of its elements are accepted,
   rejected as soon as one is.
 
 **Guarantee.** Hypothesis ``k`` is tested at level ``alpha_k = alpha / (k (k + 1))``, which sums to
 ``alpha`` over every hypothesis the stream will ever raise. The sequences are valid at all times,
 so however often :meth:`OnlineDiscovery.report` is read: with probability at least ``1 - alpha``
 no group with an element whose excess miss rate exceeds ``delta`` is ever confirmed, and no
-hypothesis whose elements are all within it is ever rejected. The excess is the running average
+hypothesis whose elements are all within ``delta / 2`` (a symmetry's is 0) is ever rejected or
+revoked. The excess is the running average
 of each point's conditional excess given the past, which is what a trajectory stream allows.
 
 **Decided** means nothing is pending and the latest proposal, on everything seen so far, was
@@ -56,6 +58,7 @@ from .._checks import as_points, check_int, resolve_device
 from .._io import atomic_write_text
 from ..groups import Group
 from .calibration import COVERAGE, MARGIN
+from .centre import moved_directions
 from .report import InconclusiveWarning
 from .sequential import ConfidenceSequence
 
@@ -64,6 +67,11 @@ __all__ = ["OnlineDiscovery", "OnlineReport", "Hypothesis"]
 KNN = 8  # the k of the scale-free tolerance: nearest over k-th nearest reference point
 ALPHA = 1e-3  # the default probability of ever confirming a false group (or rejecting a true one)
 DELTA = MARGIN * COVERAGE  # the margin on the excess miss rate, as in the batch test (0.06)
+# Rejected (or revoked) once the excess is shown above half the margin: between the two, either
+# decision may come first (an indifference zone), and so every hypothesis is decided in finite
+# time. Rejecting only above DELTA would leave a near-symmetry whose excess is about DELTA (a
+# mirror a degree off on InvertedPendulum's thin band) pending for ever, and the stream undecided.
+REJECT = DELTA / 2
 _MAX_SCALE = 0.95  # at 1 every point would hit (its nearest is never farther than its k-th)
 _REPROPOSE = 1.25  # a proposal after a decision waits until the stream has grown this much
 SPLITS = ("random", "blocks")
@@ -355,7 +363,7 @@ class OnlineDiscovery:
         base = self.num_points + 1  # the batch's first point is the stream's (num_points + 1)-th
         t = diff.shape[0]
         idx = torch.arange(t)[:, None]
-        first_rej = torch.where(lower > DELTA, idx, t + 1).amin(0)  # (K,)
+        first_rej = torch.where(lower > REJECT, idx, t + 1).amin(0)  # (K,)
         if h.status == "confirmed":  # watched: a confirmation the growing resolution refutes is revoked
             if bool((first_rej <= t).any()):
                 h.status, h.revoked_at = "revoked", base + int(first_rej.min())
@@ -447,6 +455,8 @@ class OnlineDiscovery:
             found = discover(sample, seed=self.seed + len(self.hypotheses) + 1, progress=False, split=self.split,
                              centre=self.centre, device=self.device)
         centre = _about(found)
+        if found.centre is not None:
+            self._recentre(centre)
         spread = float((sample - sample.mean(0)).pow(2).sum(1).mean().sqrt())
         raised = 0
         for group in _proposed_groups(found):
@@ -460,13 +470,30 @@ class OnlineDiscovery:
             self.decided_at = n
             self._event("decided", self._best(), self.confirmed_group.name)
 
+    def _recentre(self, centre: torch.Tensor) -> None:
+        """Move every open or watched hypothesis's centre, in the directions its elements move, to
+        the latest proposal's estimate (from more points than its own). The maps stay fixed by the
+        past, so the sequences stay valid; a right group about a centre that its first, smaller
+        sample put a little off is not refuted for that once the reference resolves it."""
+        for h in self.hypotheses:
+            if h.status not in ("pending", "confirmed"):
+                continue
+            basis = moved_directions(h.matrices.cpu())
+            c = h.centre + basis @ (basis.T @ (centre - h.centre))
+            h.centre = c
+            h.offsets = (c[None] - h.matrices.cpu() @ c).to(self.device)
+
     def _covered(self, group: Group, centre: torch.Tensor, tol: float) -> bool:
         """Tested already: a hypothesis about nearly the same centre that holds every generator of
-        ``group`` (of the same order, or confirmed and larger). A rejected or revoked one counts: the
-        same elements are not raised again."""
+        ``group`` (of the same order, or confirmed and larger). A rejected or revoked one counts
+        until the stream has doubled since it was proposed: the same elements are not raised again
+        from about the same data, but are from twice as much (their matrices and centre then come
+        from a finer estimate)."""
         for h in self.hypotheses:
             larger = _order(h.group) > _order(group) and h.status == "confirmed"
             if not (larger or h.group.name == group.name):
+                continue
+            if h.status in ("rejected", "revoked") and self.num_points >= 2 * h.proposed_at:
                 continue
             if float((h.centre - centre.cpu()).norm()) > tol:
                 continue
@@ -494,7 +521,7 @@ class OnlineDiscovery:
 
 
 _CENTRE_TOL = 0.02  # of the sample's RMS radius: two proposals' centres closer than this are one
-_MATRIX_TOL = 0.02  # max-abs entries: about a degree
+_MATRIX_TOL = 0.1  # max-abs entries: 3 degrees of a mirror line (undecided candidates come from a 2-degree grid)
 # An undecided candidate is raised when it generates, with the group, at most this many elements
 # (Oh's 48): a rotation by no simple angle "closes" only to a long cycle that snapping forced.
 _MAX_CLOSURE = 48

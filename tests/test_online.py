@@ -254,3 +254,37 @@ def test_tracker_runs_on_cuda():
     placed, _, _ = _placed(_polygon(4, 10_000, gen), gen)
     report = _run(OnlineDiscovery(2, seed=1, device="cuda"), placed.cuda())
     assert report.group.name == "D4"
+
+
+# --- training with the group found on the agent's own stream -------------------------------------
+
+@pytest.mark.parametrize("agent", ["augment", "canonical"])
+def test_train_takes_up_the_group_confirmed_on_its_own_stream(agent, tmp_path):
+    """No update (learning starts after the run): what is tested is the stream, the tracker and
+    the take-up. Reacher's random-action stream confirms O(2): the augmenter takes D8, the frame
+    O(2) itself; every event has its step and is in config.json."""
+    from torchsym.rl import train
+
+    result = train("Reacher-v5", agent, group="online", steps=8000, seed=SEED % 89, progress=False,
+                   eval_every=8000, eval_episodes=1, learning_starts=8000, out=tmp_path / "run")
+    taken = [e for e in result.group_events if e["event"] == "taken up"]
+    assert taken and 0 < taken[0]["step"] <= 8000, result.group_events
+    assert [e["step"] for e in result.group_events] == sorted(e["step"] for e in result.group_events)
+    assert result.config["group"] == "online" and result.config["group_final"] == "O(2)"
+    if agent == "augment":
+        assert taken[-1]["group"] == "D8" and result.agent.augmenter.order == 16
+    else:
+        assert taken[-1]["group"] == "O(2)" and result.agent.frame.mirror  # the planar frame of O(2)
+        frames = [m.frame for net in result.agent.networks().values() for m in net.modules() if hasattr(m, "frame")]
+        assert frames and all(f is result.agent.frame for f in frames)
+    saved = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert saved["group_events"] == result.group_events and saved["status"] == "complete"
+
+
+def test_train_online_refuses_the_weight_sharing_agent():
+    from torchsym.rl import train
+
+    with pytest.raises(ValueError, match="group='online'.*augment"):
+        train("InvertedPendulum-v5", "equivariant", group="online", steps=10, progress=False)
+    with pytest.raises(ValueError, match="group must be"):
+        train("InvertedPendulum-v5", "augment", group="sometimes", steps=10, progress=False)

@@ -267,6 +267,7 @@ class OnlineDiscovery:
         self.events: list[dict] = []
         self.num_points = 0
         self.scale: float | None = None
+        self.spread: float | None = None  # the latest proposal sample's RMS radius about its mean
         self.decided_at: int | None = None
         self._gen = torch.Generator().manual_seed(self.seed)
         self._ref = torch.zeros(0, dim, dtype=torch.float64, device=self.device)
@@ -457,10 +458,10 @@ class OnlineDiscovery:
         centre = _about(found)
         if found.centre is not None:
             self._recentre(centre)
-        spread = float((sample - sample.mean(0)).pow(2).sum(1).mean().sqrt())
+        self.spread = float((sample - sample.mean(0)).pow(2).sum(1).mean().sqrt())
         raised = 0
         for group in _proposed_groups(found):
-            if not self._covered(group, centre, _CENTRE_TOL * spread):
+            if not self._covered(group, centre, _CENTRE_TOL * self.spread):
                 self._raise(group, centre)
                 raised += 1
         if not raised:
@@ -525,6 +526,9 @@ _MATRIX_TOL = 0.1  # max-abs entries: 3 degrees of a mirror line (undecided cand
 # An undecided candidate is raised when it generates, with the group, at most this many elements
 # (Oh's 48): a rotation by no simple angle "closes" only to a long cycle that snapping forced.
 _MAX_CLOSURE = 48
+# ... and its turns are by 2 pi k / n with n at most this (the angles snapping knows): a rotation by
+# a generic angle closes, within the closure's tolerance, to a long cycle such as C37
+_MAX_TURN = 24
 
 
 def _check_elements(group: Group, generator: torch.Generator) -> torch.Tensor:
@@ -567,7 +571,9 @@ def _proposed_groups(found) -> list[Group]:
         try:
             if group.is_finite:
                 gens = group.generators.double() if group.order > 1 else torch.zeros(0, *m.shape, dtype=m.dtype)
-                groups.append(Group.from_matrices(torch.cat([gens, m[None]]), max_size=_MAX_CLOSURE))
+                closed = Group.from_matrices(torch.cat([gens, m[None]]), max_size=_MAX_CLOSURE)
+                if int(closed.element_orders.max()) <= _MAX_TURN:
+                    groups.append(closed)
             elif group.axis is not None or group.dim == 2:  # the turns with one more coset
                 extra = torch.cat([group.coset_representatives[1:].double(), m[None]])
                 groups.append(Group.continuous(axis=group.axis, extra=extra, dim=group.dim))

@@ -15,9 +15,23 @@ from .effectors import _as_effector, get_effector
 from .buffer import coverage_subsample
 from .explore import EXPLORATION_DEFAULTS, OVERSAMPLE, _stream
 
-__all__ = ["explore_online"]
+__all__ = ["explore_online", "stream_tracker"]
 
 LAG = 250  # points a point waits before it becomes reference: longer than the built-in envs' episodes
+
+
+def stream_tracker(env_id: str, dim: int, seed: int) -> OnlineDiscovery:
+    """The tracker for an env's effector stream along trajectories: blocks, a lag of :data:`LAG`,
+    and proposals on a wide-coverage subsample of the points seen, one per the env's
+    ``oversample`` (as :func:`~torchsym.envs.collect` keeps: the raw stream is dense near the reset
+    pose, and the batch test is made for a buffer spread over the visited region)."""
+    oversample = EXPLORATION_DEFAULTS.get(env_id, {}).get("oversample", OVERSAMPLE)
+    gen = torch.Generator().manual_seed(seed)
+
+    def thin(points, k):
+        return coverage_subsample(points, max(64, min(k, int(points.shape[0] / oversample))), generator=gen)
+
+    return OnlineDiscovery(dim, seed=seed, split="blocks", lag=LAG, thin=thin)
 
 
 def explore_online(env_id: str, *, max_points: int = 20_000, batch: int = 500, steps: int = 5, seed: int = 0,
@@ -57,14 +71,7 @@ def explore_online(env_id: str, *, max_points: int = 20_000, batch: int = 500, s
     eff = get_effector(env_id) if effector is None else copy.deepcopy(_as_effector(effector))
     defaults = EXPLORATION_DEFAULTS.get(env_id, {})
     if tracker is None:
-        # proposals on a wide-coverage subsample, one point per `oversample` seen, as collect() does
-        oversample = defaults.get("oversample", OVERSAMPLE)
-        gen = torch.Generator().manual_seed(seed)
-
-        def thin(points, k):
-            return coverage_subsample(points, max(64, min(k, int(points.shape[0] / oversample))), generator=gen)
-
-        tracker = OnlineDiscovery(eff.dim, seed=seed, split="blocks", lag=LAG, thin=thin)
+        tracker = stream_tracker(env_id, eff.dim, seed)
     elif tracker.dim != eff.dim:
         raise ValueError(f"tracker has dim {tracker.dim}, but {env_id}'s effector gives {eff.dim}-D points")
     env_kwargs = {**defaults.get("env_kwargs", {}), **(env_kwargs or {})}

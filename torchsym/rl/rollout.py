@@ -26,31 +26,42 @@ class EnvLoop:
         buffer: where transitions go.
         seed: seeds the first ``env.reset`` and ``env.action_space`` (random actions); later
             resets continue the environment's own generator, so a seed fixes every episode.
+        on_point: called with ``info["effector_point"]`` after every reset and every step but a
+            terminated one, when the env provides it (:func:`torchsym.envs.wrap_effector`).
 
     Attributes:
         obs: the current observation, ``(d_obs,)``.
         episodes: episodes finished so far.
     """
 
-    def __init__(self, env, buffer: ReplayBuffer, seed: int):
+    def __init__(self, env, buffer: ReplayBuffer, seed: int, on_point: Callable[[np.ndarray], None] | None = None):
         self.env = env
         self.buffer = buffer
-        self.obs, _ = env.reset(seed=int(seed))
+        self.on_point = on_point
+        self.obs, info = env.reset(seed=int(seed))
+        self._point(info)
         env.action_space.seed(int(seed))
         self.episodes = 0
         self._return = 0.0
 
+    def _point(self, info: dict) -> None:
+        if self.on_point is not None and "effector_point" in info:
+            self.on_point(info["effector_point"])
+
     def step(self, action) -> float | None:
         """Take ``action``, store the transition; the episode's return if it just ended."""
-        next_obs, reward, terminated, truncated, _ = self.env.step(action)
+        next_obs, reward, terminated, truncated, info = self.env.step(action)
         self.buffer.add(self.obs, action, reward, next_obs, terminated)
+        if not terminated:  # a terminated state is outside the valid set (as the explorer records)
+            self._point(info)
         self._return += float(reward)
         if not (terminated or truncated):
             self.obs = next_obs
             return None
         finished, self._return = self._return, 0.0
         self.episodes += 1
-        self.obs, _ = self.env.reset()
+        self.obs, info = self.env.reset()
+        self._point(info)
         return finished
 
 

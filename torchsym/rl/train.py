@@ -33,6 +33,7 @@ from torchsym.groups.group import Group
 from torchsym.models import frame_for
 from torchsym.rl.config import int_at_least as _int
 from torchsym.rl.dqn import DQN, DQNConfig
+from torchsym.rl.online import ONLINE_AGENTS, OnlineGroup
 from torchsym.rl.log import (
     CsvLog,
     area_under_curve,
@@ -80,6 +81,8 @@ class TrainResult:
         agent: the trained :class:`~torchsym.rl.SAC` or :class:`~torchsym.rl.DQN`.
         train_cpu_time: CPU seconds of this process without evaluations (robust to other
             processes on a shared machine, unlike ``train_time``).
+        group_events: with ``group="online"``, every proposal, confirmation, take-up and
+            refusal of a group, with its env ``step`` (:mod:`torchsym.rl.online`); else empty.
     """
 
     steps: np.ndarray
@@ -90,6 +93,7 @@ class TrainResult:
     train_time: float
     agent: object = field(repr=False, default=None)
     train_cpu_time: float = 0.0
+    group_events: list[dict] = field(default_factory=list)
 
     @property
     def ms_per_step(self) -> float:
@@ -242,7 +246,9 @@ def train(
             :mod:`torchsym.rl.discovered`), a continuous one discretised with
             :data:`CONTINUOUS_CHECK` rotations for the weight-sharing agents; a ``UserWarning``
             names the elements where it differs from the spec's group, and the discovered one
-            is used.
+            is used. ``"online"``: discovered during training from the agent's own effector
+            stream and taken up in place as it is confirmed (``augment`` and ``canonical``
+            agents; :mod:`torchsym.rl.online`): no exploration phase, every env step counted.
         eval_every: steps between evaluations (also one at step 0 and one at the end).
         eval_episodes: episodes per evaluation (deterministic policy, separate environment).
         progress: show a tqdm progress bar.
@@ -266,12 +272,19 @@ def train(
     eval_episodes = _int(eval_episodes, "eval_episodes", 1)
     if not isinstance(progress, bool):
         raise ValueError(f"progress must be a bool, got {progress!r}")
-    if group is not None and group != "discover" and not isinstance(group, Group):
-        raise ValueError(f"group must be a torchsym Group, 'discover' or None, got {group!r}")
+    if group is not None and group not in ("discover", "online") and not isinstance(group, Group):
+        raise ValueError(f"group must be a torchsym Group, 'discover', 'online' or None, got {group!r}")
+    online = isinstance(group, str) and group == "online"
+    if online and agent not in ONLINE_AGENTS:
+        raise ValueError(f"group='online' grows the group during training, which agents {ONLINE_AGENTS} can take up "
+                         f"in place; got agent={agent!r} (the equivariant layers are built for one group: use "
+                         f"group='discover' for it)")
     spec = _get_spec(env_id)
     cfg = _config(bool(spec.discrete), env_id, hparams)
     spec_group = spec.frame_group() if agent == "canonical" else spec.default_group()
-    if isinstance(group, str):
+    if online:
+        group = Group.trivial(spec.dim)  # until the stream confirms one
+    elif isinstance(group, str):
         group = _discovered(env_id, agent, spec_group, progress)
     if group is None:  # a frame can use a continuous group (Reacher: O(2) rather than D8)
         group = spec_group
@@ -285,22 +298,32 @@ def train(
         frame = frame_for(spec, group)
     if not isinstance(check_dynamics, bool):
         raise ValueError(f"check_dynamics must be a bool, got {check_dynamics!r}")
-    if check_dynamics and agent != "plain" and spec.state_fields is not None:
+    checks = check_dynamics and agent != "plain" and spec.state_fields is not None
+    if checks and not online:
         _check_dynamics(env_id, finite)
     out = _prepare_out(out)
 
     import gymnasium as gym
 
     env, eval_env = gym.make(env_id), gym.make(env_id)
+    if online:
+        from torchsym.envs import get_effector, wrap_effector
+
+        env = wrap_effector(env, get_effector(env_id))
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
         _check_spaces(env, env_id, obs_rep, act_rep, bool(spec.discrete))
         torch.manual_seed(seed)
         learner = _make_agent(agent, env, spec, obs_rep, act_rep, cfg, seed, frame)
+        watcher = None
+        if online:
+            watcher = OnlineGroup(env_id, spec, learner, seed=seed, continuous_check=CONTINUOUS_CHECK,
+                                  check=(lambda g: _check_dynamics(env_id, g)) if checks else None)
         config = {
             "env_id": env_id, "agent": agent, "steps": steps, "seed": seed,
-            "group": group.name, "group_order": group.order if group.is_finite else None,
+            "group": "online" if online else group.name,
+            "group_order": None if online or not group.is_finite else group.order,
             "eval_every": eval_every, "eval_episodes": eval_episodes,
             "eval_seed": EVAL_SEED + 1000 * seed,
             "algorithm": "DQN" if spec.discrete else "SAC",
@@ -311,13 +334,16 @@ def train(
         }
         _write_config(out, config, "running")
         try:
-            result = _loop(env, eval_env, learner, config, cfg, out, progress)
+            result = _loop(env, eval_env, learner, config, cfg, out, progress, watcher)
         except KeyboardInterrupt:
             _write_config(out, config, "interrupted")  # log.csv holds every evaluation so far
             raise
         except Exception:
             _write_config(out, config, "failed")
             raise
+        if watcher is not None:
+            config["group_events"] = result.group_events = watcher.events
+            config["group_final"] = watcher.group.name
         _write_config(out, config, "complete")
         return result
     finally:
@@ -394,13 +420,15 @@ def _make_agent(variant, env, spec, obs_rep, act_rep, cfg, seed, frame=None):
     return SAC(variant, obs_rep, act_rep, space.low, space.high, cfg, offset=offset, seed=seed, frame=frame)
 
 
-def _loop(env, eval_env, agent, config: dict, cfg, out: Path | None, progress: bool) -> TrainResult:
-    """Act, store, update; evaluate every ``eval_every`` steps into the log."""
+def _loop(env, eval_env, agent, config: dict, cfg, out: Path | None, progress: bool,
+          watcher: OnlineGroup | None = None) -> TrainResult:
+    """Act, store, update; evaluate every ``eval_every`` steps into the log; with a ``watcher``
+    (``group="online"``), feed it the effector stream and let it grow the agent's group."""
     steps, seed, eval_every = config["steps"], config["seed"], config["eval_every"]
     buffer = ReplayBuffer(cfg.buffer_size, env.observation_space.shape[0],
                           None if config["algorithm"] == "DQN" else env.action_space.shape[0],
                           seed=seed)
-    loop = EnvLoop(env, buffer, seed)
+    loop = EnvLoop(env, buffer, seed, on_point=None if watcher is None else watcher.record)
 
     def run_eval() -> np.ndarray:
         nets = list(agent.networks().values())
@@ -441,6 +469,11 @@ def _loop(env, eval_env, agent, config: dict, cfg, out: Path | None, progress: b
             finished = loop.step(action)
             if finished is not None:
                 recent.append(finished)
+            if watcher is not None:
+                before = watcher.group
+                watcher.after_step(step + 1)
+                if watcher.group is not before:
+                    bar.set_postfix(group=watcher.group.name)
             if step + 1 >= cfg.learning_starts:
                 for _ in range(cfg.updates_per_step):
                     agent.update(buffer.sample(cfg.batch_size))

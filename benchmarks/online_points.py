@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/online_points.py [--seeds 5] [--envs InvertedPendulum-v5,Reacher-v5]
                                                  [--cap 20000] [--json OUT]
+    .venv/bin/python benchmarks/online_points.py --clouds [--seeds 5] [--json OUT]
 
 For each env and seed, ``torchsym.envs.explore_online`` runs the paper's exploration actor and
 stops when the tracker is decided (or at ``--cap`` points). Reported per env: how often it
@@ -11,6 +12,12 @@ batch test finds on the kinematic workspace), the median and range of the points
 it took (over decided seeds), and the batch baseline: the paper's buffer size times the
 oversampling ``collect`` uses to fill it (the env steps a batch buffer costs). Seeds 500+ (not
 used in development).
+
+``--clouds``: the demo clouds (:mod:`torchsym.datasets`) as streams, each moved to a random
+offset (uniform in a box of side 10) and turned by a random angle about z, replayed in batches of
+500 through ``discover(points, online=True)`` (20 000 points in 2-D, 16 000 in 3-D). Reported:
+decided, the right group (the cloud's own), points to decide, and the centre's error over the
+point spacing at the decision. Point seeds 600000+, placements 610000+.
 """
 
 from __future__ import annotations
@@ -41,13 +48,76 @@ def _right(env_id: str, group) -> bool:
     return group.contains(mirror, atol=0.02)
 
 
+CLOUDS = {"square": "D4", "rectangle": "D2", "triangle": "D3", "pinwheel": "C4", "reacher": "O(2)", "ell": "C1",
+          "box": "D2h", "cube": "Oh", "cylinder": "Dinfh", "dome": "Cinfv"}
+
+
+def _clouds(seeds: int) -> list[dict]:
+    import math
+
+    import torchsym
+    from torchsym.datasets import DEMOS, demo_points
+
+    rows = []
+    for name, truth in CLOUDS.items():
+        dim = DEMOS[name][0]
+        runs = []
+        for k in range(seeds):
+            n = 20_000 if dim == 2 else 16_000
+            pts = demo_points(name, n, seed=600_000 + k).double()
+            gen = torch.Generator().manual_seed(610_000 + k)
+            theta = float(torch.rand(1, generator=gen)) * 2 * math.pi
+            turn = torch.eye(dim, dtype=torch.float64)
+            turn[:2, :2] = torch.tensor([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]])
+            offset = (torch.rand(dim, generator=gen, dtype=torch.float64) - 0.5) * 10
+            t0 = time.perf_counter()
+            rep = torchsym.discover(pts @ turn.T + offset, online=True, seed=k)
+            seconds = time.perf_counter() - t0
+            right = rep.group.name == truth
+            err = None
+            if rep.centre is not None and rep.decided_at:
+                from scipy.spatial import ConvexHull
+
+                spacing = (ConvexHull(pts.numpy()).volume / rep.decided_at) ** (1 / dim)
+                # the clouds are centred at the origin except the ell (no centre)
+                err = float((rep.centre - offset).norm()) / spacing
+            runs.append({"seed": k, "group": rep.group.name, "right": right, "decided_at": rep.decided_at,
+                         "centre_error": err, "seconds": seconds})
+            print(f"  {name} seed {k}: {rep.group.name} decided_at={rep.decided_at} centre/spacing={err} "
+                  f"({seconds:.1f} s)", flush=True)
+        decided = [r["decided_at"] for r in runs if r["decided_at"]]
+        errs = [r["centre_error"] for r in runs if r["centre_error"] is not None]
+        rows.append({"cloud": name, "truth": truth, "seeds": seeds, "decided": len(decided),
+                     "right": sum(r["right"] for r in runs),
+                     "points_median": statistics.median(decided) if decided else None,
+                     "points_range": [min(decided), max(decided)] if decided else None,
+                     "centre_median": statistics.median(errs) if errs else None, "centre_max": max(errs) if errs else None,
+                     "seconds_median": statistics.median(r["seconds"] for r in runs), "runs": runs})
+    print("\n| cloud | group | decided | right group | points to decide, median [range] "
+          "| centre error / spacing: median, max | seconds, median |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        pts = "-" if r["points_median"] is None else f"{r['points_median']:,.0f} [{r['points_range'][0]:,}-{r['points_range'][1]:,}]"
+        cen = "-" if r["centre_median"] is None else f"{r['centre_median']:.3f}, {r['centre_max']:.3f}"
+        print(f"| {r['cloud']} | {r['truth']} | {r['decided']}/{r['seeds']} | {r['right']}/{r['seeds']} | {pts} | {cen} | "
+              f"{r['seconds_median']:.1f} |")
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--envs", default=",".join(PAPER_BUFFER))
     ap.add_argument("--cap", type=int, default=20_000)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--clouds", action="store_true", help="the demo clouds as streams instead of the envs")
     args = ap.parse_args()
+    if args.clouds:
+        rows = _clouds(args.seeds)
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump(rows, fh, indent=1)
+        return
     rows = []
     for env_id in args.envs.split(","):
         runs = []

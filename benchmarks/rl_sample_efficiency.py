@@ -77,8 +77,13 @@ AGENTS = {  # benchmark variant -> (train()'s agent, extra hyper-parameters)
     # (finite groups: a seeded random direction; SO(2) / O(2): a seeded random equivariant
     # reference and handedness; not the spec's frame field)
     "canonical-generic": ("canonical", {"frame": "generic"}),
+    # no group given: discovered from the agent's own effector stream during training and taken
+    # up as it is confirmed (torchsym.rl.online); its curve counts every env step, while the
+    # other variants' groups cost an exploration run before training (1000 points, 3000 steps)
+    "augment-online": ("augment", {"group": "online"}),
+    "canonical-online": ("canonical", {"group": "online"}),
 }
-CONTROLS = ("plain-wide", "canonical-generic")
+CONTROLS = ("plain-wide", "canonical-generic", "augment-online", "canonical-online")
 """Variants run only when named (``--variants plain-wide``); summaries list them where they ran."""
 VARIANTS = tuple(v for v in AGENTS if v not in CONTROLS)
 RESULTS = ROOT / "benchmarks" / "results" / "rl_sample_efficiency"
@@ -135,6 +140,8 @@ def run_one(out: str, env_id: str, variant: str, seed: int, task: dict) -> dict:
         from torchsym.models import frame_for
 
         extra = {"frame": frame_for(get_spec(env_id), group, generic=True)}
+    extra = dict(extra)
+    group = extra.pop("group", group)
     r = train(env_id, agent, steps=task["budget"], seed=seed, out=folder, group=group,
               eval_every=task["eval_every"], eval_episodes=task["eval_episodes"], progress=False, **extra)
     result = {
@@ -143,6 +150,7 @@ def run_one(out: str, env_id: str, variant: str, seed: int, task: dict) -> dict:
         "ms_per_step": r.ms_per_step, "wall_time": r.wall_time,
         "parameters": sum(r.config["parameters"].values()),
         "curve_steps": r.steps.tolist(), "curve": r.eval_returns.tolist(),
+        "group_events": r.group_events,
     }
     tmp = folder / "result.json.tmp"
     tmp.write_text(json.dumps(result) + "\n")

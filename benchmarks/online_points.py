@@ -36,6 +36,11 @@ PAPER_BUFFER = {"InvertedPendulum-v5": 1000, "Reacher-v5": 1000, "FetchPush-v4":
 SEED0 = 500
 
 
+def _cell(median, span) -> str:
+    """``median [min-max]``, or ``-`` when nothing was decided."""
+    return "-" if median is None else f"{median:,.0f} [{span[0]:,}-{span[1]:,}]"
+
+
 def _right(env_id: str, group) -> bool:
     if env_id == "Reacher-v5":
         return group.name == "O(2)"
@@ -97,7 +102,7 @@ def _clouds(seeds: int) -> list[dict]:
           "| centre error / spacing: median, max | seconds, median |")
     print("|---|---|---|---|---|---|---|")
     for r in rows:
-        pts = "-" if r["points_median"] is None else f"{r['points_median']:,.0f} [{r['points_range'][0]:,}-{r['points_range'][1]:,}]"
+        pts = _cell(r["points_median"], r["points_range"])
         cen = "-" if r["centre_median"] is None else f"{r['centre_median']:.3f}, {r['centre_max']:.3f}"
         print(f"| {r['cloud']} | {r['truth']} | {r['decided']}/{r['seeds']} | {r['right']}/{r['seeds']} | {pts} | {cen} | "
               f"{r['seconds_median']:.1f} |")
@@ -145,8 +150,7 @@ def main() -> None:
           "| paper's batch buffer (env steps) | seconds, median |")
     print("|---|---|---|---|---|---|---|")
     for r in rows:
-        pts = "-" if r["points_median"] is None else f"{r['points_median']:,.0f} [{r['points_range'][0]:,}-{r['points_range'][1]:,}]"
-        stp = "-" if r["steps_median"] is None else f"{r['steps_median']:,.0f} [{r['steps_range'][0]:,}-{r['steps_range'][1]:,}]"
+        pts, stp = _cell(r["points_median"], r["points_range"]), _cell(r["steps_median"], r["steps_range"])
         print(f"| {r['env']} | {r['decided']}/{r['seeds']} | {r['right']}/{r['seeds']} | {pts} | {stp} | "
               f"{r['batch_buffer']:,} ({r['batch_steps']:,}) | {r['seconds_median']:.1f} |")
     if args.json:

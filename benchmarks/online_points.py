@@ -3,8 +3,9 @@
     .venv/bin/python benchmarks/online_points.py [--seeds 5] [--envs InvertedPendulum-v5,Reacher-v5]
                                                  [--cap 20000] [--json OUT]
     .venv/bin/python benchmarks/online_points.py --clouds [--seeds 5] [--json OUT]
+    .venv/bin/python benchmarks/online_points.py --cost
 
-For each env and seed, ``torchsym.envs.explore_online`` runs the paper's exploration actor and
+For each env and seed, ``torchsym.discovery.explore_online`` runs the paper's exploration actor and
 stops when the tracker is decided (or at ``--cap`` points). Reported per env: how often it
 decided, how often the confirmed group is the right one (InvertedPendulum: holds the cart
 mirror x -> -x; Reacher: O(2); FetchPush: holds the left/right mirror y -> -y, the group the
@@ -18,6 +19,11 @@ offset (uniform in a box of side 10) and turned by a random angle about z, repla
 500 through ``discover(points, online=True)`` (20 000 points in 2-D, 16 000 in 3-D). Reported:
 decided, the right group (the cloud's own), points to decide, and the centre's error over the
 point spacing at the decision. Point seeds 600000+, placements 610000+.
+
+``--cost``: one tracker fed a 200 000-point stream of the square (D4, a hypothesis under watch the
+whole time) in batches of 1000; the seconds of each update that raised no proposal, median over
+the updates in each stretch of the stream, as ratios to the first stretch's (one process): the
+cost of an update does not grow with the stream once the reference reservoir is full.
 """
 
 from __future__ import annotations
@@ -29,7 +35,7 @@ import time
 
 import torch
 
-from torchsym.envs import explore_online
+from torchsym.discovery import explore_online
 from torchsym.envs.explore import EXPLORATION_DEFAULTS, OVERSAMPLE
 
 PAPER_BUFFER = {"InvertedPendulum-v5": 1000, "Reacher-v5": 1000, "FetchPush-v4": 5000}
@@ -109,6 +115,29 @@ def _clouds(seeds: int) -> list[dict]:
     return rows
 
 
+def _cost() -> None:
+    from torchsym import OnlineDiscovery
+    from torchsym.datasets import demo_points
+
+    stream = demo_points("square", 200_000, seed=620_000).double()
+    tracker = OnlineDiscovery(2, seed=0)
+    times = []
+    for batch in stream.split(1000):
+        proposals = tracker._last_proposal
+        t0 = time.perf_counter()
+        tracker.update(batch)
+        if tracker._last_proposal == proposals:  # no proposal in this update
+            times.append((tracker.num_points, time.perf_counter() - t0))
+    stretches = [(2_000, 10_000), (10_000, 20_000), (40_000, 60_000), (90_000, 110_000), (180_000, 200_000)]
+    medians = [statistics.median(t for n, t in times if lo < n <= hi) for lo, hi in stretches]
+    print(f"watching {[h.group.name for h in tracker.hypotheses if h.status == 'confirmed']}, "
+          f"reference {tracker._ref.shape[0]} points")
+    print("| stream points | median seconds per 1000-point update | ratio to 2k-10k |")
+    print("|---|---|---|")
+    for (lo, hi), m in zip(stretches, medians):
+        print(f"| {lo:,}-{hi:,} | {m:.4f} | {m / medians[0]:.2f} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=5)
@@ -116,7 +145,11 @@ def main() -> None:
     ap.add_argument("--cap", type=int, default=20_000)
     ap.add_argument("--json", default=None)
     ap.add_argument("--clouds", action="store_true", help="the demo clouds as streams instead of the envs")
+    ap.add_argument("--cost", action="store_true", help="the cost of an update along a long stream")
     args = ap.parse_args()
+    if args.cost:
+        _cost()
+        return
     if args.clouds:
         rows = _clouds(args.seeds)
         if args.json:

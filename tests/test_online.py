@@ -226,7 +226,7 @@ def test_discover_online_type_checks_the_flag():
 
 
 def test_explore_online_stops_the_reacher_when_decided():
-    from torchsym.envs import explore_online
+    from torchsym.discovery import explore_online
 
     report = explore_online("Reacher-v5", seed=11, progress=False, max_points=12_000)
     assert report.decided and report.group.name == "O(2)", str(report)
@@ -236,7 +236,7 @@ def test_explore_online_stops_the_reacher_when_decided():
 
 
 def test_explore_online_cap_and_arguments():
-    from torchsym.envs import explore_online
+    from torchsym.discovery import explore_online
 
     report = explore_online("InvertedPendulum-v5", seed=12, progress=False, max_points=600, batch=200)
     assert report.num_points == 600 and report.steps <= 600

@@ -2,7 +2,8 @@
 
 from .api import discover
 from .online import OnlineDiscovery, OnlineReport
+from .streams import explore_online
 from .report import Candidate, FamilyResult, InconclusiveWarning, SymmetryReport
 from .soft import soft_confidence
 
-__all__ = ["discover", "OnlineDiscovery", "OnlineReport", "soft_confidence", "SymmetryReport", "Candidate", "FamilyResult", "InconclusiveWarning"]
+__all__ = ["discover", "OnlineDiscovery", "OnlineReport", "explore_online", "soft_confidence", "SymmetryReport", "Candidate", "FamilyResult", "InconclusiveWarning"]

@@ -10,7 +10,8 @@ import torch
 from .._checks import as_points, check_int, check_positive, check_unit_interval, resolve_device
 from .calibrated import calibrated_discover
 from .calibration import SPLITS
-from .centre import CENTRES, centre_params, locate_centre, taken_about
+from .candidates import ANGLE_INCREMENT
+from .centre import centre_params, check_centre, locate_centre, taken_about
 from .paper import paper_discover
 from .report import InconclusiveWarning, SymmetryReport
 from .scoring import point_sample
@@ -39,7 +40,7 @@ def _validate(method, epsilon, threshold, num_tests, angle_increment, seed):
 
 def discover(points, *, method: str = "calibrated", epsilon: float | None = None,
              threshold: float | None = None, num_tests: int | None = None,
-             angle_increment: float = 0.034, seed: int = 0, device=None, buffer_size: int | None = None,
+             angle_increment: float = ANGLE_INCREMENT, seed: int = 0, device=None, buffer_size: int | None = None,
              source: str = "explore", progress: bool = True, split: str | None = None,
              centre=_DEFAULT, online: bool = False):
     """Find the rotations and reflections (about the buffer's centre) that map a point buffer into itself.
@@ -89,7 +90,7 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
         online: discover while the points arrive (:class:`~torchsym.discovery.online.
             OnlineDiscovery`, an anytime-valid sequential test) and stop as soon as the group is
             decided: with an env id, the exploration stops there (``buffer_size`` is then the
-            cap, default 20 000 points; :func:`torchsym.envs.explore_online`); with a buffer,
+            cap, default 20 000 points; :func:`torchsym.discovery.explore_online`); with a buffer,
             its rows are the stream, in batches of 500. Calibrated mode only.
 
     Returns:
@@ -131,7 +132,7 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
     elif buffer_size is not None:
         raise ValueError("buffer_size applies to an env id, not to a given point buffer")
     pts = as_points(points, device=dev)
-    centre = _check_centre(("auto" if method == "calibrated" else None) if centre is _DEFAULT else centre, pts.shape[1])
+    centre = check_centre(("auto" if method == "calibrated" else None) if centre is _DEFAULT else centre, pts.shape[1])
     gen = torch.Generator().manual_seed(seed)  # every random draw goes through it
     if method == "paper":
         return _paper(pts, epsilon, threshold, num_tests, inc, gen, seed, centre)
@@ -155,9 +156,9 @@ def _online(points, method, epsilon, threshold, num_tests, source, seed, device,
     if isinstance(points, str):
         if split is not None or centre is not _DEFAULT:
             raise ValueError("online=True with an env id splits in blocks about centre='auto'; pass a tracker to "
-                             "torchsym.envs.explore_online for other settings")
+                             "torchsym.discovery.explore_online for other settings")
         try:
-            from ..envs.online import explore_online  # noqa: PLC0415
+            from .streams import explore_online  # noqa: PLC0415
         except ImportError as exc:
             raise ImportError("discover(env_id) needs the environments: pip install 'torchsym[envs]'") from exc
         cap = 20_000 if buffer_size is None else check_int(buffer_size, "buffer_size", minimum=4)
@@ -175,23 +176,6 @@ def _online(points, method, epsilon, threshold, num_tests, source, seed, device,
 
 
 _ONLINE_BATCH = 500  # rows per update when a buffer is replayed as a stream
-
-
-def _check_centre(centre, d: int):
-    """``"auto"``, ``None`` or a finite ``(d,)`` float64 tensor; anything else is refused."""
-    if centre is None or (isinstance(centre, str) and centre in CENTRES):
-        return centre
-    if isinstance(centre, str):
-        raise ValueError(f"centre must be one of {CENTRES}, None or a point of {d} numbers, got {centre!r}")
-    try:
-        c = torch.as_tensor(centre, dtype=torch.float64).detach().cpu()
-    except (TypeError, ValueError, RuntimeError):
-        raise TypeError(f"centre must be one of {CENTRES}, None or a point of {d} numbers, got {centre!r}") from None
-    if c.shape != (d,):
-        raise ValueError(f"centre must be a point of {d} numbers for a {d}-D buffer, got shape {tuple(c.shape)}")
-    if not bool(torch.isfinite(c).all()):
-        raise ValueError(f"centre must be finite, got {c.tolist()}")
-    return c
 
 
 def _paper(pts, epsilon, threshold, num_tests, inc, gen, seed, centre) -> SymmetryReport:

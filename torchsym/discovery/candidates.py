@@ -32,7 +32,11 @@ import torch
 
 from ..transforms import perpendicular, reflection_3d, rotation_2d, rotation_3d
 
-__all__ = ["Family", "planar_families", "spatial_families", "grid_count", "symmetry_axis"]
+__all__ = ["ANGLE_INCREMENT", "Family", "planar_families", "spatial_families", "grid_count", "symmetry_axis"]
+
+
+ANGLE_INCREMENT = 0.034
+"""The default step of the angle grid (the paper's): 185 angles in [0, 2 pi)."""
 
 
 def grid_count(increment: float) -> int:

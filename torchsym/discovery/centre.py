@@ -48,7 +48,7 @@ from .calibration import BLOCKS as _BLOCKS
 from .frame import f_quantile
 from .parts import parts_error
 
-__all__ = ["CENTRES", "MEAN_LEVEL", "ORIGIN_DISTANCE", "CentreFit", "centre_params", "fit_centre", "hull_centroid",
+__all__ = ["CENTRES", "check_centre", "MEAN_LEVEL", "ORIGIN_DISTANCE", "CentreFit", "centre_params", "fit_centre", "hull_centroid",
            "locate_centre", "moved_directions", "taken_about"]
 
 ORIGIN_DISTANCE = 9.0  # standard errors (Mahalanobis) within which the origin is kept (docstring)
@@ -256,3 +256,20 @@ def centre_params(centre, fit: CentreFit | None, origin: torch.Tensor | None, gr
     if origin is None:  # tested about the origin, which the estimate allowed: the centre is the origin
         settled.update(centre=[0.0] * d, snapped=True)
     return {**out, **settled}
+
+
+def check_centre(centre, d: int):
+    """``"auto"``, ``None`` or a finite ``(d,)`` float64 tensor; anything else is refused."""
+    if centre is None or (isinstance(centre, str) and centre in CENTRES):
+        return centre
+    if isinstance(centre, str):
+        raise ValueError(f"centre must be one of {CENTRES}, None or a point of {d} numbers, got {centre!r}")
+    try:
+        c = torch.as_tensor(centre, dtype=torch.float64).detach().cpu()
+    except (TypeError, ValueError, RuntimeError):
+        raise TypeError(f"centre must be one of {CENTRES}, None or a point of {d} numbers, got {centre!r}") from None
+    if c.shape != (d,):
+        raise ValueError(f"centre must be a point of {d} numbers for a {d}-D buffer, got shape {tuple(c.shape)}")
+    if not bool(torch.isfinite(c).all()):
+        raise ValueError(f"centre must be finite, got {c.tolist()}")
+    return c

@@ -48,7 +48,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -57,9 +56,10 @@ import torch
 from .._checks import as_points, check_int, resolve_device
 from .._io import atomic_write_text
 from ..groups import Group
+from .calibrated import calibrated_discover
 from .calibration import COVERAGE, MARGIN
-from .centre import moved_directions
-from .report import InconclusiveWarning
+from .candidates import ANGLE_INCREMENT
+from .centre import check_centre, moved_directions
 from .sequential import ConfidenceSequence
 
 __all__ = ["OnlineDiscovery", "OnlineReport", "Hypothesis"]
@@ -256,9 +256,7 @@ class OnlineDiscovery:
         self.max_reference = check_int(max_reference, "max_reference", minimum=2 * KNN, allow_none=False)
         self.max_proposal = check_int(max_proposal, "max_proposal", minimum=64, allow_none=False)
         self.first_proposal = check_int(first_proposal, "first_proposal", minimum=64, allow_none=False)
-        from .api import _check_centre  # noqa: PLC0415 - api imports this module's peers
-
-        self.centre = _check_centre(centre, dim)
+        self.centre = check_centre(centre, dim)
         if thin is not None and not callable(thin):
             raise TypeError(f"thin must be None or a callable (points, k) -> points, got {type(thin).__name__}")
         self.thin = thin
@@ -440,8 +438,6 @@ class OnlineDiscovery:
         self.scale = min(float(torch.quantile(ratio, COVERAGE)), _MAX_SCALE)
 
     def _propose(self) -> None:
-        from .api import discover  # noqa: PLC0415 - api imports this module's peers
-
         n = self.num_points
         if self.scale is None:
             if self._ref.shape[0] < 4 * KNN:
@@ -451,10 +447,11 @@ class OnlineDiscovery:
         self._last_proposal, self._resolved_since = n, False
         self._next_proposal = max(2 * n, self._next_proposal)
         sample = self._sample()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", InconclusiveWarning)
-            found = discover(sample, seed=self.seed + len(self.hypotheses) + 1, progress=False, split=self.split,
-                             centre=self.centre, device=self.device)
+        seed = self.seed + len(self.hypotheses) + 1
+        # the batch test as discover(sample, split=..., centre=...) runs it (not through the front
+        # door, which hands discover(online=True) to this module): its defaults, no warning
+        found = calibrated_discover(sample, None, None, None, ANGLE_INCREMENT, torch.Generator().manual_seed(seed),
+                                    seed, self.split, self.centre)
         centre = _about(found)
         if found.centre is not None:
             self._recentre(centre)

@@ -27,7 +27,6 @@ from .effectors import (
 )
 from .explore import ExplorationActor, collect, make_env, wrap_effector
 from .kinematics import sample_kinematics
-from .online import explore_online
 from .specs import EnvSymmetrySpec, get_spec, register_spec, registered_specs
 from .verify import DynamicsReport, verify
 
@@ -44,7 +43,6 @@ __all__ = [
     "collect",
     "coverage",
     "coverage_subsample",
-    "explore_online",
     "farthest_point_subsample",
     "get_effector",
     "get_spec",

@@ -3,7 +3,7 @@
 The agent acts from step 0 with no symmetry (the trivial group). Its training env reports the
 end effector after every step (:func:`torchsym.envs.wrap_effector`), and an
 :class:`~torchsym.discovery.online.OnlineDiscovery` watches that stream, set up as for
-exploration (:func:`torchsym.envs.online.stream_tracker`). Every ``every`` points the tracker is updated, and when its
+exploration (:func:`torchsym.discovery.streams.stream_tracker`). Every ``every`` points the tracker is updated, and when its
 confirmed group changes the agent takes it up in place:
 
 * ``augment``: the augmenter is rebuilt on the new group's representations (a continuous group
@@ -57,7 +57,7 @@ class OnlineGroup:
 
     def __init__(self, env_id: str, spec, learner, *, seed: int, check: Callable[[Group], None] | None,
                  continuous_check: int, every: int = EVERY):
-        from torchsym.envs.online import stream_tracker
+        from torchsym.discovery.streams import stream_tracker
 
         if learner.variant not in ONLINE_AGENTS:
             raise ValueError(f"group='online' needs agent in {ONLINE_AGENTS}, got {learner.variant!r}")

@@ -1,4 +1,6 @@
-""":func:`explore_online`: the exploration actor, stopped as soon as the symmetry is decided."""
+"""Online discovery on an environment's effector stream: :func:`explore_online` (the exploration
+actor, stopped as soon as the symmetry is decided) and :func:`stream_tracker` (the tracker set up
+for a stream along trajectories, which training uses too)."""
 
 from __future__ import annotations
 
@@ -10,10 +12,10 @@ import torch
 
 from .._checks import check_int
 from .._progress import progress_bar
-from ..discovery.online import OnlineDiscovery, OnlineReport
-from .effectors import _as_effector, get_effector
-from .buffer import coverage_subsample
-from .explore import EXPLORATION_DEFAULTS, OVERSAMPLE, _stream
+from ..envs.buffer import coverage_subsample
+from ..envs.effectors import _as_effector, get_effector
+from ..envs.explore import EXPLORATION_DEFAULTS, OVERSAMPLE, _stream
+from .online import OnlineDiscovery, OnlineReport
 
 __all__ = ["explore_online", "stream_tracker"]
 

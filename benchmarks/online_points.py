@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/online_points.py [--seeds 5] [--envs InvertedPendulum-v5,Reacher-v5]
                                                  [--cap 20000] [--json OUT]
-    .venv/bin/python benchmarks/online_points.py --clouds [--seeds 5] [--json OUT]
+    .venv/bin/python benchmarks/online_points.py --clouds [--seeds 5] [--names square,box] [--json OUT]
     .venv/bin/python benchmarks/online_points.py --cost
 
 For each env and seed, ``torchsym.discovery.explore_online`` runs the paper's exploration actor and
@@ -63,15 +63,15 @@ CLOUDS = {"square": "D4", "rectangle": "D2", "triangle": "D3", "pinwheel": "C4",
           "box": "D2h", "cube": "Oh", "cylinder": "Dinfh", "dome": "Cinfv"}
 
 
-def _clouds(seeds: int) -> list[dict]:
+def _clouds(seeds: int, names: list[str]) -> list[dict]:
     import math
 
     import torchsym
     from torchsym.datasets import DEMOS, demo_points
 
     rows = []
-    for name, truth in CLOUDS.items():
-        dim = DEMOS[name][0]
+    for name in names:
+        truth, dim = CLOUDS[name], DEMOS[name][0]
         runs = []
         for k in range(seeds):
             n = 20_000 if dim == 2 else 16_000
@@ -124,18 +124,23 @@ def _cost() -> None:
     times = []
     for batch in stream.split(1000):
         proposals = tracker._last_proposal
+        tested = sum(h.matrices.shape[0] for h in tracker.hypotheses if h.status in ("pending", "confirmed"))
         t0 = time.perf_counter()
         tracker.update(batch)
-        if tracker._last_proposal == proposals:  # no proposal in this update
-            times.append((tracker.num_points, time.perf_counter() - t0))
+        if tracker._last_proposal == proposals and tested:  # no proposal in this update
+            times.append((tracker.num_points, time.perf_counter() - t0, tested))
     stretches = [(2_000, 10_000), (10_000, 20_000), (40_000, 60_000), (90_000, 110_000), (180_000, 200_000)]
-    medians = [statistics.median(t for n, t in times if lo < n <= hi) for lo, hi in stretches]
     print(f"watching {[h.group.name for h in tracker.hypotheses if h.status == 'confirmed']}, "
           f"reference {tracker._ref.shape[0]} points")
-    print("| stream points | median seconds per 1000-point update | ratio to 2k-10k |")
-    print("|---|---|---|")
-    for (lo, hi), m in zip(stretches, medians):
-        print(f"| {lo:,}-{hi:,} | {m:.4f} | {m / medians[0]:.2f} |")
+    print("| stream points | elements tested | median ms per 1000-point update | per element | ratio to 2k-10k, per element |")
+    print("|---|---|---|---|---|")
+    first = None
+    for lo, hi in stretches:
+        part = [(t, k) for n, t, k in times if lo < n <= hi]
+        per = statistics.median(t / (k + 1) for t, k in part)  # the batch's own points are queried too
+        first = first or per
+        print(f"| {lo:,}-{hi:,} | {statistics.median(k for _, k in part):.0f} | "
+              f"{1e3 * statistics.median(t for t, _ in part):.1f} | {1e3 * per:.2f} | {per / first:.2f} |")
 
 
 def main() -> None:
@@ -145,13 +150,14 @@ def main() -> None:
     ap.add_argument("--cap", type=int, default=20_000)
     ap.add_argument("--json", default=None)
     ap.add_argument("--clouds", action="store_true", help="the demo clouds as streams instead of the envs")
+    ap.add_argument("--names", default=None, help="with --clouds: these clouds only (comma-separated)")
     ap.add_argument("--cost", action="store_true", help="the cost of an update along a long stream")
     args = ap.parse_args()
     if args.cost:
         _cost()
         return
     if args.clouds:
-        rows = _clouds(args.seeds)
+        rows = _clouds(args.seeds, args.names.split(",") if args.names else list(CLOUDS))
         if args.json:
             with open(args.json, "w") as fh:
                 json.dump(rows, fh, indent=1)

@@ -24,9 +24,11 @@ WRITES = {
                                  "calibrated_invertedpendulum.png", "calibrated_reacher.png",
                                  "calibrated_fetchpush.png", "kinematic_fetchpush.png"},
     "layer_library.ipynb": set(),
+    "centre_and_online.ipynb": {"centre_triangle.png", "online_reacher.png"},
 }
 # committed with the outputs of a default-budget run (read on GitHub without running them): all of them
-WITH_OUTPUTS = ("discovery_tour.ipynb", "paper_environments.ipynb", "layer_library.ipynb", "reacher_pipeline.ipynb")
+WITH_OUTPUTS = ("discovery_tour.ipynb", "paper_environments.ipynb", "layer_library.ipynb", "reacher_pipeline.ipynb",
+                "centre_and_online.ipynb")
 MAX_BYTES = 1_500_000
 
 

@@ -160,6 +160,36 @@ def test_a_near_symmetry_outside_the_margin_is_rejected_or_revoked():
     assert all(h.status in ("rejected", "revoked") for h in tracker.hypotheses if h.group.order == 8)
 
 
+def test_a_proposal_refutes_a_near_symmetry_its_batch_test_rejects():
+    """A pinwheel (C4, chiral) with a D4 hypothesis raised on its nearest mirrors: they lose a few
+    per cent of the points, inside the sequential test's margin, so the sequences may confirm
+    them; the batch test's support veto rejects them. Every draw ends with C4 decided and D4
+    rejected or revoked, and a proposal's refutation is an event of its own."""
+    from torchsym.datasets import demo_points
+
+    turn = _rotation(math.pi / 6)  # D4's mirror normals at 30, 75, 120, 165 degrees: the pinwheel's nearest
+    d4 = Group.from_matrices(turn @ Group.dihedral(4).elements.double() @ turn.T)
+    refuted = []
+    for draw in range(3):
+        pts = demo_points("pinwheel", 20_000, seed=SEED + 71 + draw).double()
+        tracker = OnlineDiscovery(2, seed=draw)
+        tracker.update(pts[:1000])
+        tracker._raise(d4, torch.zeros(2, dtype=torch.float64))
+        report = _run(tracker, pts[1000:])
+        assert report.decided and report.group.name == "C4", str(report)
+        eights = [h for h in tracker.hypotheses if h.group.order == 8]
+        assert eights and all(h.status in ("rejected", "revoked") for h in eights)
+        for h in eights:
+            by = [e["by"] for e in report.events if e["hypothesis"] == h.index and e["event"] in ("rejected", "revoked")]
+            assert by == ["proposal" if h.refuted else "sequence"]
+        refuted += [h.refuted for h in eights]
+        # a refuted group is not raised again from undecided candidates: no flicker
+        first = min((h.decided_at if h.status == "rejected" else h.revoked_at for h in eights if h.refuted), default=None)
+        if first is not None:
+            assert not [e for e in report.events if e["event"] == "proposed" and e["group"] == "D4" and e["points"] > first]
+    assert any(refuted)
+
+
 def test_three_dimensional_box():
     gen = torch.Generator().manual_seed(SEED + 31)
     pts = (torch.rand(12_000, 3, generator=gen, dtype=torch.float64) * 2 - 1) * torch.tensor([1.0, 0.7, 0.45])

@@ -23,19 +23,32 @@ keeps two things apart:
   ``delta / 2`` (between the two an indifference zone: either may come first, so every
   hypothesis is decided in finite time), and never reconsidered. A hypothesis is *confirmed* when all of its elements are accepted,
   rejected as soon as one is.
+* **Refutation by a proposal.** The sequential test bounds the share of points an element loses;
+  the batch test also asks that it keep the sparse parts of the shape (its support veto). A
+  near-symmetry inside the margin can pass the first and fail the second (a pinwheel's mirrors
+  lose the tips of its arms). So a pending or confirmed hypothesis about the proposal's centre
+  with an element the proposal's batch test *rejected* (outside its group, every tested
+  candidate near it rejected, on more points than chose the hypothesis) is rejected or revoked,
+  and no undecided candidate raises its group again. An element the batch test left undecided,
+  or never tested, refutes nothing. A proposal whose group holds a hypothesis's elements,
+  refined and snapped on more points, hands it those matrices (the maps stay chosen by the past).
 
 **Guarantee.** Hypothesis ``k`` is tested at level ``alpha_k = alpha / (k (k + 1))``, which sums to
 ``alpha`` over every hypothesis the stream will ever raise. The sequences are valid at all times,
 so however often :meth:`OnlineDiscovery.report` is read: with probability at least ``1 - alpha``
 no group with an element whose excess miss rate exceeds ``delta`` is ever confirmed, and no
 hypothesis whose elements are all within ``delta / 2`` (a symmetry's is 0) is ever rejected or
-revoked. The excess is the running average
+revoked by its sequences. The excess is the running average
 of each point's conditional excess given the past, which is what a trajectory stream allows.
+A refutation by a proposal adds the batch test's error, at most ``1e-3`` per element and
+proposal (:mod:`torchsym.discovery.calibration`), and proposals are raised ``O(log N)`` times.
 
-**Decided** means nothing is pending and the latest proposal, on everything seen so far, was
-conclusive (no candidate left undecided) and raised nothing new: the stream has shown what it
-can. :attr:`OnlineDiscovery.confirmed_group` is the largest confirmed group (of equal orders, the
-one whose worst element has lost the fewest points since its confirmation); a proposal whose group is smaller than it, or one already under test, is not raised again.
+**Decided** means nothing is pending and the latest proposal, on everything seen so far, holds
+every element of the confirmed group (the batch test accepts what the stream confirmed), raised
+nothing new and refuted nothing: the stream has shown what it can.
+:attr:`OnlineDiscovery.confirmed_group` is the largest confirmed group (of equal orders, the one
+whose worst element has lost the fewest points since its confirmation); a proposal whose group
+is smaller than it, or one already under test, is not raised again.
 
 **Cost.** A batch of ``B`` points costs ``B`` times the open elements nearest-neighbour queries
 against the capped reference (a k-d tree on CPU, a chunked scan on CUDA), and the proposals, on
@@ -88,7 +101,8 @@ class Hypothesis:
         alpha: its level ``alpha / (k (k + 1))``.
         proposed_at: points seen when it was proposed.
         status: ``"pending"``, ``"confirmed"``, ``"rejected"`` or ``"revoked"`` (confirmed, then
-            refuted by the points after its confirmation).
+            refuted by the points after its confirmation, or by a proposal).
+        refuted: rejected or revoked by a proposal's batch test (not by its sequences).
         decided_at: points seen when it was decided (``None`` while pending).
         revoked_at: points seen when its confirmation was revoked (``None`` if it was not).
         matrices, offsets: ``(K, d, d)`` and ``(K, d)``: its non-identity elements as
@@ -110,6 +124,7 @@ class Hypothesis:
     status: str = "pending"
     decided_at: int | None = None
     revoked_at: int | None = None
+    refuted: bool = False
 
     @property
     def worst_excess(self) -> float:
@@ -127,7 +142,7 @@ class Hypothesis:
         return {"index": self.index, "group": self.group.name, "order": int(order) if math.isfinite(order) else None,
                 "centre": self.centre.tolist(), "alpha": self.alpha, "proposed_at": self.proposed_at,
                 "status": self.status, "decided_at": self.decided_at, "points": self.points,
-                "revoked_at": self.revoked_at,
+                "revoked_at": self.revoked_at, "refuted": self.refuted,
                 "elements": int(self.state.numel()), "accepted": int((self.state == 1).sum()),
                 "rejected": int((self.state == -1).sum()),
                 "worst_excess": self.worst_excess,
@@ -147,13 +162,15 @@ class OnlineReport:
         num_points: points seen.
         group: the confirmed group (trivial until one is confirmed).
         centre: ``(d,)`` the point its elements fix (``None`` for the trivial group).
-        decided: nothing pending and the latest proposal conclusive (see the module).
+        decided: nothing pending and the latest proposal held the confirmed group, raised
+            nothing and refuted nothing (see the module).
         decided_at: points seen when the stream was first decided (``None`` if never).
         steps: env steps behind the points, when a collector counted them (else ``None``).
         hypotheses: every hypothesis as a dict (group, centre, proposed_at, status,
             decided_at, points).
-        events: ``{"points", "event", "group", "hypothesis"}`` in order: every proposal and
-            decision.
+        events: ``{"points", "event", "group", "hypothesis", "by"}`` in order: every proposal and
+            decision; ``by`` is ``"sequence"`` for the sequential test's decisions, ``"proposal"``
+            for proposals and their refutations.
         params: ``alpha``, ``delta``, ``scale``, ``lag``, ``max_reference``, ...
     """
 
@@ -275,6 +292,8 @@ class OnlineDiscovery:
         self._next_proposal = self.first_proposal
         self._last_proposal: int | None = None
         self._last_raised = 0  # hypotheses the latest proposal raised
+        self._last_contested = False  # the latest proposal lacks an element of the confirmed group
+        self._last_refuted = 0  # hypotheses the latest proposal refuted
         self._resolved_since = False
 
     # --- the stream --------------------------------------------------------------------------
@@ -308,8 +327,10 @@ class OnlineDiscovery:
 
     @property
     def decided(self) -> bool:
-        """Nothing pending, and the latest proposal raised nothing new."""
-        return self._last_proposal is not None and not self._last_raised and not self._open()
+        """Nothing pending, and the latest proposal held the confirmed group, raised nothing new and
+        refuted nothing."""
+        return (self._last_proposal is not None and not self._last_contested and not self._last_raised
+                and not self._last_refuted and not self._open())
 
     def report(self) -> OnlineReport:
         """A snapshot of what is decided now."""
@@ -333,9 +354,10 @@ class OnlineDiscovery:
         # symmetry: the symmetry's excess tends to 0, theirs does not)
         return max(done, key=lambda h: (_order(h.group), -h.worst_excess, h.index)) if done else None
 
-    def _event(self, event: str, hyp: Hypothesis | None, group: str, at: int | None = None) -> None:
+    def _event(self, event: str, hyp: Hypothesis | None, group: str, at: int | None = None,
+               by: str = "sequence") -> None:
         self.events.append({"points": self.num_points if at is None else at, "event": event, "group": group,
-                            "hypothesis": None if hyp is None else hyp.index})
+                            "hypothesis": None if hyp is None else hyp.index, "by": by})
 
     def _test(self, pts: torch.Tensor) -> None:
         """Feed each open hypothesis's sequences with the batch's paired misses, in stream order."""
@@ -456,17 +478,21 @@ class OnlineDiscovery:
         if found.centre is not None:
             self._recentre(centre)
         self.spread = float((sample - sample.mean(0)).pow(2).sum(1).mean().sqrt())
+        self._realign(found.group)
+        self._last_refuted = self._refute(found, centre, _CENTRE_TOL * self.spread)
+        best = self._best()
+        self._last_contested = best is not None and not _holds(found.group, best.group)
         raised = 0
-        for group in _proposed_groups(found):
-            if not self._covered(group, centre, _CENTRE_TOL * self.spread):
+        for group, undecided in _proposed_groups(found):
+            if not self._covered(group, centre, _CENTRE_TOL * self.spread, undecided):
                 self._raise(group, centre)
                 raised += 1
         if not raised:
-            self._event("proposed", None, found.group.name)
+            self._event("proposed", None, found.group.name, by="proposal")
         self._last_raised = raised
         if self.decided and self.decided_at is None:
             self.decided_at = n
-            self._event("decided", self._best(), self.confirmed_group.name)
+            self._event("decided", self._best(), self.confirmed_group.name, by="proposal")
 
     def _recentre(self, centre: torch.Tensor) -> None:
         """Move every open or watched hypothesis's centre, in the directions its elements move, to
@@ -481,17 +507,60 @@ class OnlineDiscovery:
             h.centre = c
             h.offsets = (c[None] - h.matrices.cpu() @ c).to(self.device)
 
-    def _covered(self, group: Group, centre: torch.Tensor, tol: float) -> bool:
+    def _realign(self, group: Group) -> None:
+        """A pending or confirmed finite hypothesis of the same order as the proposal's ``group``,
+        each of whose elements is near one of ``group``'s, takes those elements: refined (and
+        snapped) on more points than its own proposal had. A mirror its first sample tilted by
+        a degree becomes the exact one a spec can lift."""
+        if _order(group) == 1 or not group.is_finite:
+            return
+        new = group.elements.to(torch.float64)
+        for h in self.hypotheses:
+            if h.status not in ("pending", "confirmed") or not h.group.is_finite or h.group.order != group.order:
+                continue
+            mats = h.matrices.cpu()
+            gap = (mats[:, None] - new[None]).flatten(2).abs().amax(2)  # (K, |G|)
+            near, pick = gap.min(1)
+            if float(near.max()) > _MATRIX_TOL or float(near.max()) == 0.0:
+                continue
+            h.group = group
+            h.matrices = new[pick].to(self.device)
+            h.offsets = (h.centre[None] - new[pick] @ h.centre).to(self.device)
+
+    def _refute(self, found, centre: torch.Tensor, tol: float) -> int:
+        """Reject (pending) or revoke (confirmed) each hypothesis about the proposal's centre with
+        an element the proposal's batch test rejected; return how many."""
+        tested, kept = _batch_decisions(found)
+        refuted = 0
+        for h in self.hypotheses:
+            if h.status not in ("pending", "confirmed") or float((h.centre - centre.cpu()).norm()) > tol:
+                continue
+            mats = h.matrices.cpu()
+            if tested.shape[0] == 0 or not bool(_batch_rejects(mats, found.group, tested, kept).any()):
+                continue
+            if h.status == "pending":
+                h.status, h.decided_at = "rejected", self.num_points
+            else:
+                h.status, h.revoked_at = "revoked", self.num_points
+            h.refuted = True
+            self._event(h.status, h, h.group.name, by="proposal")
+            self._resolved_since = True
+            refuted += 1
+        return refuted
+
+    def _covered(self, group: Group, centre: torch.Tensor, tol: float, undecided: bool = False) -> bool:
         """Tested already: a hypothesis about nearly the same centre that holds every generator of
         ``group`` (of the same order, or confirmed and larger). A rejected or revoked one counts
         until the stream has doubled since it was proposed: the same elements are not raised again
         from about the same data, but are from twice as much (their matrices and centre then come
-        from a finer estimate)."""
+        from a finer estimate). One that a proposal refuted counts for ever against a group raised
+        from ``undecided`` candidates (only a proposal that accepts it raises it again)."""
         for h in self.hypotheses:
             larger = _order(h.group) > _order(group) and h.status == "confirmed"
             if not (larger or h.group.name == group.name):
                 continue
-            if h.status in ("rejected", "revoked") and self.num_points >= 2 * h.proposed_at:
+            stale = h.status in ("rejected", "revoked") and self.num_points >= 2 * h.proposed_at
+            if stale and not (h.refuted and undecided):
                 continue
             if float((h.centre - centre.cpu()).norm()) > tol:
                 continue
@@ -515,7 +584,7 @@ class OnlineDiscovery:
                        sequence=ConfidenceSequence(kk, alpha, low=-1.0, high=1.0, device=self.device),
                        state=torch.zeros(kk, dtype=torch.int8), excess=torch.zeros(kk, 2, dtype=torch.float64))
         self.hypotheses.append(h)
-        self._event("proposed", h, group.name)
+        self._event("proposed", h, group.name, by="proposal")
 
 
 _CENTRE_TOL = 0.02  # of the sample's RMS radius: two proposals' centres closer than this are one
@@ -526,6 +595,33 @@ _MAX_CLOSURE = 48
 # ... and its turns are by 2 pi k / n with n at most this (the angles snapping knows): a rotation by
 # a generic angle closes, within the closure's tolerance, to a long cycle such as C37
 _MAX_TURN = 24
+
+
+def _holds(group: Group, sub: Group) -> bool:
+    """Every generator of ``sub`` (of a continuous one: of its 8-turn discretisation) is in ``group``."""
+    gens = sub.generators if sub.is_finite else sub.discretize(8).generators
+    return all(group.contains(g, atol=_MATRIX_TOL) for g in gens.to(torch.float64))
+
+
+def _batch_decisions(found) -> tuple[torch.Tensor, torch.Tensor]:
+    """Every candidate matrix a batch report tested, ``(A, d, d)`` float64, and whether it was kept
+    (accepted or undecided), ``(A,)``."""
+    fams = [f for f in found.families if f.matrices.numel()]
+    if not fams:
+        return torch.zeros(0, found.dim, found.dim, dtype=torch.float64), torch.zeros(0, dtype=torch.bool)
+    tested = torch.cat([f.matrices.to(torch.float64).cpu() for f in fams])
+    kept = torch.cat([(f.accepted | f.undecided).cpu() for f in fams])
+    return tested, kept
+
+
+def _batch_rejects(mats: torch.Tensor, group: Group, tested: torch.Tensor, kept: torch.Tensor) -> torch.Tensor:
+    """``(K,)``: which of ``mats`` the batch test rejected: outside its group, with a tested
+    candidate within ``_MATRIX_TOL`` and none of those accepted or undecided. An element no
+    candidate came near was not tested and is not rejected."""
+    gap = (mats[:, None] - tested[None]).flatten(2).abs().amax(2)  # (K, A)
+    near = gap <= _MATRIX_TOL
+    out = near.any(1) & ~(near & kept[None]).any(1)
+    return torch.tensor([bool(o) and not group.contains(m, atol=_MATRIX_TOL) for o, m in zip(out, mats)])
 
 
 def _check_elements(group: Group, generator: torch.Generator) -> torch.Tensor:
@@ -558,11 +654,12 @@ def _about(found) -> torch.Tensor:
     return torch.tensor(point if point is not None else [0.0] * found.dim, dtype=torch.float64)
 
 
-def _proposed_groups(found) -> list[Group]:
-    """What a batch report asks the stream to test: its group (when not trivial), and for each
-    candidate it left undecided the group that candidate generates with it (when that closes)."""
+def _proposed_groups(found) -> list[tuple[Group, bool]]:
+    """What a batch report asks the stream to test, each with whether it comes from an undecided
+    candidate: its group (when not trivial), and for each candidate it left undecided the group
+    that candidate generates with it (when that closes)."""
     group = found.group
-    groups = [] if _order(group) == 1 else [group]
+    groups = [] if _order(group) == 1 else [(group, False)]
     for u in found.undecided:
         m = torch.tensor(u["matrix"], dtype=torch.float64)
         try:
@@ -570,10 +667,10 @@ def _proposed_groups(found) -> list[Group]:
                 gens = group.generators.double() if group.order > 1 else torch.zeros(0, *m.shape, dtype=m.dtype)
                 closed = Group.from_matrices(torch.cat([gens, m[None]]), max_size=_MAX_CLOSURE)
                 if int(closed.element_orders.max()) <= _MAX_TURN:
-                    groups.append(closed)
+                    groups.append((closed, True))
             elif group.axis is not None or group.dim == 2:  # the turns with one more coset
                 extra = torch.cat([group.coset_representatives[1:].double(), m[None]])
-                groups.append(Group.continuous(axis=group.axis, extra=extra, dim=group.dim))
+                groups.append((Group.continuous(axis=group.axis, extra=extra, dim=group.dim), True))
         except ValueError:
             continue  # generates no group torchsym represents (a rotation by no 2 pi k / n): nothing to confirm
     return groups

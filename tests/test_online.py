@@ -311,6 +311,21 @@ def test_train_takes_up_the_group_confirmed_on_its_own_stream(agent, tmp_path):
     assert saved["group_events"] == result.group_events and saved["status"] == "complete"
 
 
+def test_train_online_takes_up_the_pendulums_mirror(tmp_path):
+    """InvertedPendulum's thin band: the first confirmed mirror may be a degree off, or its centre
+    a few millimetres off the spec's origin, and is refused; a later proposal refines both and
+    the mirror x -> -x is taken up. No group is refused twice about the same centre."""
+    from torchsym.rl import train
+
+    result = train("InvertedPendulum-v5", "augment", group="online", steps=8000, seed=SEED % 97, progress=False,
+                   eval_every=8000, eval_episodes=1, learning_starts=8000, out=tmp_path / "run")
+    taken = [e for e in result.group_events if e["event"] == "taken up"]
+    assert taken and taken[-1]["group"] == "D1", result.group_events
+    assert result.agent.augmenter.order == 2 and result.config["group_final"] == "D1"
+    refused = [(e["group"], e["why"]) for e in result.group_events if e["event"] == "refused"]
+    assert len(refused) == len(set(refused))
+
+
 def test_train_online_refuses_the_weight_sharing_agent():
     from torchsym.rl import train
 

@@ -19,7 +19,8 @@ the training away. Discover first (``group="discover"``) for that agent.
 A group is taken up only when the dynamics check accepts it (when asked and the env's state can
 be set), the spec can lift it to observations and actions, and its centre is the spec's symmetry
 origin (an effector measured elsewhere needs :meth:`~torchsym.envs.EnvSymmetrySpec.with_origin`
-first). Every proposal, confirmation, take-up and refusal is an event with its env step, in
+first). A refused group is tried again once a later proposal has moved its centre or refined
+its elements. Every proposal, confirmation, take-up and refusal is an event with its env step, in
 ``TrainResult.group_events`` and ``config.json``.
 """
 
@@ -70,7 +71,7 @@ class OnlineGroup:
         self._seen = 0
         self._step = 0
         self._origin = None
-        self._refused: list[Group] = []
+        self._refused: list[tuple[Group, torch.Tensor | None]] = []  # with the centre it was refused about
 
     def record(self, point: np.ndarray) -> None:
         """One effector point of the training stream (:class:`~torchsym.rl.rollout.EnvLoop`'s hook)."""
@@ -85,7 +86,7 @@ class OnlineGroup:
             self.events.append({"step": step, "event": e["event"], "group": e["group"], "points": e["points"]})
         self._pending = []
         found = self.tracker.confirmed_group
-        if found == self.group or found.order == 1 or any(found == r for r in self._refused):
+        if found == self.group or found.order == 1 or self._was_refused(found):
             return
         if found.order <= self.group.order:
             return  # a group is only ever grown: a revoked larger one leaves the agent's as it is
@@ -109,10 +110,25 @@ class OnlineGroup:
                 _swap_frame(self.learner, frame_for(self.spec, used))
         except ValueError as exc:
             self.events.append({"step": self._step, "event": "refused", "group": found.name, "why": str(exc)})
-            self._refused.append(found)  # not tried again; another confirmed group may be
+            self._refused.append((found, self._centre()))
             return
         self.group = found
         self.events.append({"step": self._step, "event": "taken up", "group": used.name})
+
+    def _centre(self) -> torch.Tensor | None:
+        return self.tracker.report().centre
+
+    def _was_refused(self, found: Group) -> bool:
+        """``found`` was refused about the centre the tracker reports now. A later proposal,
+        on more points, re-estimates the centre and refines the elements (a mirror tilted by a
+        degree, a centre a few millimetres off, are refused by the spec): the group is tried
+        again then, at most once per proposal (``O(log N)`` times)."""
+        centre = self._centre()
+        for group, at in self._refused:
+            same_centre = (at is None) == (centre is None) and (at is None or torch.equal(at, centre))
+            if group == found and same_centre:
+                return True
+        return False
 
     def _check_origin(self, group: Group) -> None:
         """The confirmed centre is the spec's origin in the directions ``group`` moves, within the
@@ -120,7 +136,7 @@ class OnlineGroup:
         from torchsym.discovery.centre import moved_directions
         from torchsym.discovery.online import _CENTRE_TOL
 
-        centre = self.tracker.report().centre
+        centre = self._centre()
         if centre is None:
             return
         if self._origin is None:

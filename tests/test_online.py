@@ -190,6 +190,22 @@ def test_a_proposal_refutes_a_near_symmetry_its_batch_test_rejects():
     assert any(refuted)
 
 
+def test_of_two_confirmed_continuous_groups_the_larger_is_reported():
+    """A ring: SO(2) and O(2) both confirmed (SO(2) raised by hand beside the proposals'); the
+    report is O(2), both being infinite (its mirrors are a second coset of the turns)."""
+    from torchsym.datasets import demo_points
+
+    for draw in range(3):
+        pts = demo_points("reacher", 12_000, seed=SEED + 81 + draw).double()
+        tracker = OnlineDiscovery(2, seed=draw)
+        tracker._raise(Group.so2(), torch.zeros(2, dtype=torch.float64))
+        for chunk in pts.split(500):
+            tracker.update(chunk)
+        confirmed = {h.group.name for h in tracker.hypotheses if h.status == "confirmed"}
+        assert {"SO(2)", "O(2)"} <= confirmed, confirmed
+        assert tracker.confirmed_group.name == "O(2)" and tracker.report().group.name == "O(2)"
+
+
 def test_three_dimensional_box():
     gen = torch.Generator().manual_seed(SEED + 31)
     pts = (torch.rand(12_000, 3, generator=gen, dtype=torch.float64) * 2 - 1) * torch.tensor([1.0, 0.7, 0.45])

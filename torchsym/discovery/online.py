@@ -153,6 +153,12 @@ def _order(group: Group) -> float:
     return float(group.order)
 
 
+def _size(group: Group) -> tuple[float, int]:
+    """Orders that compare continuous groups too: O(2) (two cosets of the turns) is larger than
+    SO(2), though both are infinite."""
+    return float(group.order), 1 if group.is_finite else int(group.coset_representatives.shape[0])
+
+
 @dataclass
 class OnlineReport:
     """What :class:`OnlineDiscovery` has decided so far (a snapshot; JSON with :meth:`save`).
@@ -352,7 +358,7 @@ class OnlineDiscovery:
         # the largest; of equal order, the one whose worst element loses the fewest points since
         # its confirmation (a thin buffer confirms near-symmetries within the margin beside the
         # symmetry: the symmetry's excess tends to 0, theirs does not)
-        return max(done, key=lambda h: (_order(h.group), -h.worst_excess, h.index)) if done else None
+        return max(done, key=lambda h: (_size(h.group), -h.worst_excess, h.index)) if done else None
 
     def _event(self, event: str, hyp: Hypothesis | None, group: str, at: int | None = None,
                by: str = "sequence") -> None:
@@ -556,7 +562,7 @@ class OnlineDiscovery:
         from a finer estimate). One that a proposal refuted counts for ever against a group raised
         from ``undecided`` candidates (only a proposal that accepts it raises it again)."""
         for h in self.hypotheses:
-            larger = _order(h.group) > _order(group) and h.status == "confirmed"
+            larger = _size(h.group) > _size(group) and h.status == "confirmed"
             if not (larger or h.group.name == group.name):
                 continue
             stale = h.status in ("rejected", "revoked") and self.num_points >= 2 * h.proposed_at

@@ -395,6 +395,7 @@ class OnlineDiscovery:
             if bool((first_rej <= t).any()):
                 h.status, h.revoked_at = "revoked", base + int(first_rej.min())
                 self._event("revoked", h, h.group.name, h.revoked_at)
+                self._resolved_since = True  # what is confirmed changed: the next proposal may decide
             return
         first_acc = torch.where(upper < DELTA, idx, t + 1).amin(0)
         open_el = h.state == 0

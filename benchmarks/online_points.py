@@ -17,8 +17,9 @@ used in development).
 ``--clouds``: the demo clouds (:mod:`torchsym.datasets`) as streams, each moved to a random
 offset (uniform in a box of side 10) and turned by a random angle about z, replayed in batches of
 500 through ``discover(points, online=True)`` (20 000 points in 2-D, 16 000 in 3-D). Reported:
-decided, the right group (the cloud's own), points to decide, and the centre's error over the
-point spacing at the decision. Point seeds 600000+, placements 610000+.
+decided, the right group (the cloud's own), points to decide, and the centre's error (in the
+directions the group moves) over the point spacing at the decision. Point seeds 600000+,
+placements 610000+.
 
 ``--cost``: one tracker fed a 200 000-point stream of the square (D4, a hypothesis under watch the
 whole time) in batches of 1000; the seconds of each update that raised no proposal, median over
@@ -90,8 +91,13 @@ def _clouds(seeds: int, names: list[str]) -> list[dict]:
                 from scipy.spatial import ConvexHull
 
                 spacing = (ConvexHull(pts.numpy()).volume / rep.decided_at) ** (1 / dim)
-                # the clouds are centred at the origin except the ell (no centre)
-                err = float((rep.centre - offset).norm()) / spacing
+                # the clouds' symmetry centres are at the origin (the ell has none), in the
+                # directions the group moves: the dome's height along its axis is no centre
+                from torchsym.discovery.centre import moved_directions
+
+                elements = rep.group.elements if rep.group.is_finite else rep.group.discretize(8).elements
+                basis = moved_directions(elements.double())
+                err = float((basis.T @ (rep.centre - offset)).norm()) / spacing
             runs.append({"seed": k, "group": rep.group.name, "right": right, "decided_at": rep.decided_at,
                          "centre_error": err, "seconds": seconds})
             print(f"  {name} seed {k}: {rep.group.name} decided_at={rep.decided_at} centre/spacing={err} "

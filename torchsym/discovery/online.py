@@ -58,21 +58,17 @@ whole stream.
 
 from __future__ import annotations
 
-import dataclasses
-import json
-import math
-from dataclasses import dataclass, field
-from pathlib import Path
-
 import torch
 
 from .._checks import as_points, check_int, resolve_device
-from .._io import atomic_write_text
 from ..groups import Group
 from .calibrated import calibrated_discover
 from .calibration import COVERAGE, MARGIN
 from .candidates import ANGLE_INCREMENT
 from .centre import check_centre, moved_directions
+from .hypotheses import Hypothesis, OnlineReport, group_size
+from .proposals import (CENTRE_TOL, MATRIX_TOL, batch_decisions, batch_rejects, check_elements, holds,
+                        proposal_centre, proposed_groups)
 from .sequential import ConfidenceSequence
 
 __all__ = ["OnlineDiscovery", "OnlineReport", "Hypothesis"]
@@ -88,148 +84,6 @@ REJECT = DELTA / 2
 _MAX_SCALE = 0.95  # at 1 every point would hit (its nearest is never farther than its k-th)
 _REPROPOSE = 1.25  # a proposal after a decision waits until the stream has grown this much
 SPLITS = ("random", "blocks")
-
-
-@dataclass
-class Hypothesis:
-    """A group proposed from the points seen so far, tested on the points after it.
-
-    Attributes:
-        index: ``k``, its rank among the hypotheses (1 for the first).
-        group: the proposed group (linear, about ``centre``).
-        centre: ``(d,)`` float64 point its elements fix.
-        alpha: its level ``alpha / (k (k + 1))``.
-        proposed_at: points seen when it was proposed.
-        status: ``"pending"``, ``"confirmed"``, ``"rejected"`` or ``"revoked"`` (confirmed, then
-            refuted by the points after its confirmation, or by a proposal).
-        refuted: rejected or revoked by a proposal's batch test (not by its sequences).
-        decided_at: points seen when it was decided (``None`` while pending).
-        revoked_at: points seen when its confirmation was revoked (``None`` if it was not).
-        matrices, offsets: ``(K, d, d)`` and ``(K, d)``: its non-identity elements as
-            ``x -> g x + t`` (a continuous group: 8 turns per coset).
-        state: ``(K,)`` int8 per element: 1 accepted, -1 rejected, 0 open.
-        excess: ``(K, 2)`` the latest bounds on each element's excess miss rate.
-    """
-
-    index: int
-    group: Group
-    centre: torch.Tensor
-    alpha: float
-    proposed_at: int
-    matrices: torch.Tensor
-    offsets: torch.Tensor
-    sequence: ConfidenceSequence = field(repr=False)
-    state: torch.Tensor = field(repr=False)
-    excess: torch.Tensor = field(repr=False)
-    status: str = "pending"
-    decided_at: int | None = None
-    revoked_at: int | None = None
-    refuted: bool = False
-
-    @property
-    def worst_excess(self) -> float:
-        """The largest estimated excess miss rate among its elements (the middle of the latest
-        bounds; since the confirmation for a confirmed one)."""
-        return float(self.excess.mean(1).max()) if self.excess.numel() else 0.0
-
-    @property
-    def points(self) -> int | None:
-        """Points between proposal and decision (``None`` while pending)."""
-        return None if self.decided_at is None else self.decided_at - self.proposed_at
-
-    def to_dict(self) -> dict:
-        order = _order(self.group)
-        return {"index": self.index, "group": self.group.name, "order": int(order) if math.isfinite(order) else None,
-                "centre": self.centre.tolist(), "alpha": self.alpha, "proposed_at": self.proposed_at,
-                "status": self.status, "decided_at": self.decided_at, "points": self.points,
-                "revoked_at": self.revoked_at, "refuted": self.refuted,
-                "elements": int(self.state.numel()), "accepted": int((self.state == 1).sum()),
-                "rejected": int((self.state == -1).sum()),
-                "worst_excess": self.worst_excess,
-                "generators": self.group.generators.tolist() if self.group.is_finite else None}
-
-
-def _order(group: Group) -> float:
-    return float(group.order)
-
-
-def _size(group: Group) -> tuple[float, int]:
-    """Orders that compare continuous groups too: O(2) (two cosets of the turns) is larger than
-    SO(2), though both are infinite."""
-    return float(group.order), 1 if group.is_finite else int(group.coset_representatives.shape[0])
-
-
-@dataclass
-class OnlineReport:
-    """What :class:`OnlineDiscovery` has decided so far (a snapshot; JSON with :meth:`save`).
-
-    Attributes:
-        dim: 2 or 3.
-        num_points: points seen.
-        group: the confirmed group (trivial until one is confirmed).
-        centre: ``(d,)`` the point its elements fix (``None`` for the trivial group).
-        decided: nothing pending and the latest proposal held the confirmed group, raised
-            nothing and refuted nothing (see the module).
-        decided_at: points seen when the stream was first decided (``None`` if never).
-        steps: env steps behind the points, when a collector counted them (else ``None``).
-        hypotheses: every hypothesis as a dict (group, centre, proposed_at, status,
-            decided_at, points).
-        events: ``{"points", "event", "group", "hypothesis", "by"}`` in order: every proposal and
-            decision; ``by`` is ``"sequence"`` for the sequential test's decisions, ``"proposal"``
-            for proposals and their refutations.
-        params: ``alpha``, ``delta``, ``scale``, ``lag``, ``max_reference``, ...
-    """
-
-    dim: int
-    num_points: int
-    group: Group
-    centre: torch.Tensor | None
-    decided: bool
-    decided_at: int | None
-    hypotheses: list[dict]
-    events: list[dict]
-    params: dict
-    steps: int | None = None
-
-    @property
-    def conclusive(self) -> bool:
-        """As :attr:`SymmetryReport.conclusive`: the same as :attr:`decided`."""
-        return self.decided
-
-    @property
-    def undecided(self) -> list[dict]:
-        """The hypotheses still pending."""
-        return [h for h in self.hypotheses if h["status"] == "pending"]
-
-    def to_dict(self) -> dict:
-        d = dataclasses.asdict(self) | {"group": self.group.name}
-        d["group_generators"] = self.group.generators.tolist() if self.group.is_finite else None
-        d["centre"] = None if self.centre is None else self.centre.tolist()
-        return d
-
-    def save(self, path) -> Path:
-        """Write the report as JSON (atomically)."""
-        return atomic_write_text(path, json.dumps(self.to_dict()))
-
-    def plot(self, path, *, dpi: int = 110) -> Path:
-        """The hypotheses over the stream and the confirmed group's order (see :mod:`torchsym.plotting`)."""
-        from ..plotting import plot_online
-
-        return plot_online(self, path, dpi=dpi)
-
-    def __str__(self) -> str:
-        state = (f"decided at {self.decided_at:,} points" if self.decided
-                 else "not decided" + (f" (was at {self.decided_at:,})" if self.decided_at else ""))
-        steps = "" if self.steps is None else f", {self.steps:,} env steps"
-        lines = [f"OnlineReport: {self.dim}-D stream of {self.num_points:,} points{steps}; {state}",
-                 f"  confirmed group: {self.group.name}"
-                 + ("" if self.centre is None else " about (" + ", ".join(f"{c:+.4f}" for c in self.centre) + ")"),
-                 f"  alpha {self.params['alpha']:g} over every hypothesis, margin {self.params['delta']:.3f}"]
-        for h in self.hypotheses:
-            took = "" if h["points"] is None else f" after {h['points']:,} points"
-            lines.append(f"    #{h['index']} {h['group']:<6} proposed at {h['proposed_at']:>7,}: "
-                         f"{h['status']}{took} ({h['accepted']}/{h['elements']} elements accepted)")
-        return "\n".join(lines)
 
 
 class OnlineDiscovery:
@@ -358,7 +212,7 @@ class OnlineDiscovery:
         # the largest; of equal order, the one whose worst element loses the fewest points since
         # its confirmation (a thin buffer confirms near-symmetries within the margin beside the
         # symmetry: the symmetry's excess tends to 0, theirs does not)
-        return max(done, key=lambda h: (_size(h.group), -h.worst_excess, h.index)) if done else None
+        return max(done, key=lambda h: (group_size(h.group), -h.worst_excess, h.index)) if done else None
 
     def _event(self, event: str, hyp: Hypothesis | None, group: str, at: int | None = None,
                by: str = "sequence") -> None:
@@ -481,17 +335,17 @@ class OnlineDiscovery:
         # door, which hands discover(online=True) to this module): its defaults, no warning
         found = calibrated_discover(sample, None, None, None, ANGLE_INCREMENT, torch.Generator().manual_seed(seed),
                                     seed, self.split, self.centre)
-        centre = _about(found)
+        centre = proposal_centre(found)
         if found.centre is not None:
             self._recentre(centre)
         self.spread = float((sample - sample.mean(0)).pow(2).sum(1).mean().sqrt())
         self._realign(found.group)
-        self._last_refuted = self._refute(found, centre, _CENTRE_TOL * self.spread)
+        self._last_refuted = self._refute(found, centre, CENTRE_TOL * self.spread)
         best = self._best()
-        self._last_contested = best is not None and not _holds(found.group, best.group)
+        self._last_contested = best is not None and not holds(found.group, best.group)
         raised = 0
-        for group, undecided in _proposed_groups(found):
-            if not self._covered(group, centre, _CENTRE_TOL * self.spread, undecided):
+        for group, undecided in proposed_groups(found):
+            if not self._covered(group, centre, CENTRE_TOL * self.spread, undecided):
                 self._raise(group, centre)
                 raised += 1
         if not raised:
@@ -519,7 +373,7 @@ class OnlineDiscovery:
         each of whose elements is near one of ``group``'s, takes those elements: refined (and
         snapped) on more points than its own proposal had. A mirror its first sample tilted by
         a degree becomes the exact one a spec can lift."""
-        if _order(group) == 1 or not group.is_finite:
+        if group.order == 1 or not group.is_finite:
             return
         new = group.elements.to(torch.float64)
         for h in self.hypotheses:
@@ -528,7 +382,7 @@ class OnlineDiscovery:
             mats = h.matrices.cpu()
             gap = (mats[:, None] - new[None]).flatten(2).abs().amax(2)  # (K, |G|)
             near, pick = gap.min(1)
-            if float(near.max()) > _MATRIX_TOL or float(near.max()) == 0.0:
+            if float(near.max()) > MATRIX_TOL or float(near.max()) == 0.0:
                 continue
             h.group = group
             h.matrices = new[pick].to(self.device)
@@ -537,13 +391,13 @@ class OnlineDiscovery:
     def _refute(self, found, centre: torch.Tensor, tol: float) -> int:
         """Reject (pending) or revoke (confirmed) each hypothesis about the proposal's centre with
         an element the proposal's batch test rejected; return how many."""
-        tested, kept = _batch_decisions(found)
+        tested, kept = batch_decisions(found)
         refuted = 0
         for h in self.hypotheses:
             if h.status not in ("pending", "confirmed") or float((h.centre - centre.cpu()).norm()) > tol:
                 continue
             mats = h.matrices.cpu()
-            if tested.shape[0] == 0 or not bool(_batch_rejects(mats, found.group, tested, kept).any()):
+            if tested.shape[0] == 0 or not bool(batch_rejects(mats, found.group, tested, kept).any()):
                 continue
             if h.status == "pending":
                 h.status, h.decided_at = "rejected", self.num_points
@@ -563,7 +417,7 @@ class OnlineDiscovery:
         from a finer estimate). One that a proposal refuted counts for ever against a group raised
         from ``undecided`` candidates (only a proposal that accepts it raises it again)."""
         for h in self.hypotheses:
-            larger = _size(h.group) > _size(group) and h.status == "confirmed"
+            larger = group_size(h.group) > group_size(group) and h.status == "confirmed"
             if not (larger or h.group.name == group.name):
                 continue
             stale = h.status in ("rejected", "revoked") and self.num_points >= 2 * h.proposed_at
@@ -571,14 +425,13 @@ class OnlineDiscovery:
                 continue
             if float((h.centre - centre.cpu()).norm()) > tol:
                 continue
-            gens = group.generators if group.is_finite else group.discretize(8).generators
-            if all(h.group.contains(g, atol=_MATRIX_TOL) for g in gens):
+            if holds(h.group, group):
                 return True
         return False
 
     def _raise(self, group: Group, centre: torch.Tensor) -> None:
         k = len(self.hypotheses) + 1
-        mats = _check_elements(group, torch.Generator().manual_seed(self.seed * 1009 + k))
+        mats = check_elements(group, torch.Generator().manual_seed(self.seed * 1009 + k))
         d = self.dim
         eye = torch.eye(d, dtype=torch.float64)
         mats = mats[(mats - eye).flatten(1).abs().amax(1) > 1e-9]  # the identity is the baseline
@@ -592,95 +445,6 @@ class OnlineDiscovery:
                        state=torch.zeros(kk, dtype=torch.int8), excess=torch.zeros(kk, 2, dtype=torch.float64))
         self.hypotheses.append(h)
         self._event("proposed", h, group.name, by="proposal")
-
-
-_CENTRE_TOL = 0.02  # of the sample's RMS radius: two proposals' centres closer than this are one
-_MATRIX_TOL = 0.1  # max-abs entries: 3 degrees of a mirror line (undecided candidates come from a 2-degree grid)
-# An undecided candidate is raised when it generates, with the group, at most this many elements
-# (Oh's 48): a rotation by no simple angle "closes" only to a long cycle that snapping forced.
-_MAX_CLOSURE = 48
-# ... and its turns are by 2 pi k / n with n at most this (the angles snapping knows): a rotation by
-# a generic angle closes, within the closure's tolerance, to a long cycle such as C37
-_MAX_TURN = 24
-
-
-def _holds(group: Group, sub: Group) -> bool:
-    """Every generator of ``sub`` (of a continuous one: of its 8-turn discretisation) is in ``group``."""
-    gens = sub.generators if sub.is_finite else sub.discretize(8).generators
-    return all(group.contains(g, atol=_MATRIX_TOL) for g in gens.to(torch.float64))
-
-
-def _batch_decisions(found) -> tuple[torch.Tensor, torch.Tensor]:
-    """Every candidate matrix a batch report tested, ``(A, d, d)`` float64, and whether it was kept
-    (accepted or undecided), ``(A,)``."""
-    fams = [f for f in found.families if f.matrices.numel()]
-    if not fams:
-        return torch.zeros(0, found.dim, found.dim, dtype=torch.float64), torch.zeros(0, dtype=torch.bool)
-    tested = torch.cat([f.matrices.to(torch.float64).cpu() for f in fams])
-    kept = torch.cat([(f.accepted | f.undecided).cpu() for f in fams])
-    return tested, kept
-
-
-def _batch_rejects(mats: torch.Tensor, group: Group, tested: torch.Tensor, kept: torch.Tensor) -> torch.Tensor:
-    """``(K,)``: which of ``mats`` the batch test rejected: outside its group, with a tested
-    candidate within ``_MATRIX_TOL`` and none of those accepted or undecided. An element no
-    candidate came near was not tested and is not rejected."""
-    gap = (mats[:, None] - tested[None]).flatten(2).abs().amax(2)  # (K, A)
-    near = gap <= _MATRIX_TOL
-    out = near.any(1) & ~(near & kept[None]).any(1)
-    return torch.tensor([bool(o) and not group.contains(m, atol=_MATRIX_TOL) for o, m in zip(out, mats)])
-
-
-def _check_elements(group: Group, generator: torch.Generator) -> torch.Tensor:
-    """``(K, d, d)`` float64 elements that stand for ``group`` in the test: a finite group's own; for
-    a continuous one, turns by random angles (about a random axis for SO(3)/O(3)) times each coset
-    representative. Random, because turns by ``2 pi k / 8`` about the coordinate axes are
-    symmetries of an aligned cube or octagonal prism: such a check would confirm O(3) on a cube."""
-    if group.is_finite:
-        return group.elements.to(torch.float64)
-    algebra = group.lie_algebra.to(torch.float64)  # (m, d, d)
-    count = _CHECK_TURNS if algebra.shape[0] == 1 else 2 * _CHECK_TURNS
-    mix = torch.randn(count, algebra.shape[0], generator=generator, dtype=torch.float64)
-    mix = mix / mix.norm(dim=1, keepdim=True)  # a random axis (in 2-D and about one axis: +-1)
-    angle = 0.2 + torch.rand(count, generator=generator, dtype=torch.float64) * (2 * math.pi - 0.4)
-    turns = torch.linalg.matrix_exp(torch.einsum("k,km,mij->kij", angle, mix, algebra))
-    reps = group.coset_representatives.to(torch.float64)
-    return torch.cat([turns @ h for h in reps])
-
-
-_CHECK_TURNS = 8  # random turns per coset of a continuous group (twice as many for SO(3))
-
-
-def _about(found) -> torch.Tensor:
-    """The point a batch report's elements and undecided candidates are about: its centre, or for
-    the trivial group the working point its candidates were judged about."""
-    if found.centre is not None:
-        return found.centre.to(torch.float64).cpu()
-    c = found.params.get("centre") or {}
-    point = c.get("working") if c.get("mode") == "auto" else None
-    return torch.tensor(point if point is not None else [0.0] * found.dim, dtype=torch.float64)
-
-
-def _proposed_groups(found) -> list[tuple[Group, bool]]:
-    """What a batch report asks the stream to test, each with whether it comes from an undecided
-    candidate: its group (when not trivial), and for each candidate it left undecided the group
-    that candidate generates with it (when that closes)."""
-    group = found.group
-    groups = [] if _order(group) == 1 else [(group, False)]
-    for u in found.undecided:
-        m = torch.tensor(u["matrix"], dtype=torch.float64)
-        try:
-            if group.is_finite:
-                gens = group.generators.double() if group.order > 1 else torch.zeros(0, *m.shape, dtype=m.dtype)
-                closed = Group.from_matrices(torch.cat([gens, m[None]]), max_size=_MAX_CLOSURE)
-                if int(closed.element_orders.max()) <= _MAX_TURN:
-                    groups.append((closed, True))
-            elif group.axis is not None or group.dim == 2:  # the turns with one more coset
-                extra = torch.cat([group.coset_representatives[1:].double(), m[None]])
-                groups.append((Group.continuous(axis=group.axis, extra=extra, dim=group.dim), True))
-        except ValueError:
-            continue  # generates no group torchsym represents (a rotation by no 2 pi k / n): nothing to confirm
-    return groups
 
 
 def knn_ratio(queries: torch.Tensor, reference: torch.Tensor, k: int = KNN) -> torch.Tensor:

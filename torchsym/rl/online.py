@@ -134,7 +134,7 @@ class OnlineGroup:
         """The confirmed centre is the spec's origin in the directions ``group`` moves, within the
         tolerance by which the tracker tells two centres apart."""
         from torchsym.discovery.centre import moved_directions
-        from torchsym.discovery.online import _CENTRE_TOL
+        from torchsym.discovery.proposals import CENTRE_TOL
 
         centre = self._centre()
         if centre is None:
@@ -143,7 +143,7 @@ class OnlineGroup:
             self._origin = torch.as_tensor(np.asarray(self.spec.origin_point(), dtype=np.float64))
         basis = moved_directions(group.elements.double())
         gap = float((basis.T @ (centre - self._origin)).norm())
-        if gap > _CENTRE_TOL * self.tracker.spread:
+        if gap > CENTRE_TOL * self.tracker.spread:
             raise ValueError(f"the confirmed centre {centre.tolist()} is {gap:.3g} from the spec's symmetry origin "
                              f"{self._origin.tolist()} where {group.name} moves points (use spec.with_origin)")
 

@@ -24,7 +24,9 @@ placements 610000+.
 ``--cost``: one tracker fed a 200 000-point stream of the square (D4, a hypothesis under watch the
 whole time) in batches of 1000; the seconds of each update that raised no proposal, median over
 the updates in each stretch of the stream, as ratios to the first stretch's (one process): the
-cost of an update does not grow with the stream once the reference reservoir is full.
+cost of an update does not grow with the stream once the reference reservoir is full. Then the
+tracker's whole CPU time over a training-length stream (30 000 points of the demo band and ring,
+fed 500 at a time as ``train(group="online")`` feeds it; seeds 630000+).
 """
 
 from __future__ import annotations
@@ -147,6 +149,28 @@ def _cost() -> None:
         first = first or per
         print(f"| {lo:,}-{hi:,} | {statistics.median(k for _, k in part):.0f} | "
               f"{1e3 * statistics.median(t for t, _ in part):.1f} | {1e3 * per:.2f} | {per / first:.2f} |")
+    _run_cost()
+
+
+def _run_cost(points: int = 30_000, seeds: int = 3) -> None:
+    """The tracker's whole share of a ``train(group="online")`` run: CPU seconds of the process
+    for a training-length stream, set up as training sets it up, in the batches training feeds."""
+    from torchsym.datasets import demo_points
+    from torchsym.discovery.streams import stream_tracker
+    from torchsym.rl.online import EVERY
+
+    print(f"\n| env (demo cloud) | tracker CPU seconds per {points:,}-point run, median [range] over {seeds} seeds |")
+    print("|---|---|")
+    for env_id, cloud in (("InvertedPendulum-v5", "band"), ("Reacher-v5", "reacher")):
+        cpu = []
+        for k in range(seeds):
+            stream = demo_points(cloud, points, seed=630_000 + k).double()
+            tracker = stream_tracker(env_id, 2, k)
+            t0 = time.process_time()
+            for batch in stream.split(EVERY):
+                tracker.update(batch)
+            cpu.append(time.process_time() - t0)
+        print(f"| {env_id} ({cloud}) | {statistics.median(cpu):.1f} [{min(cpu):.1f}-{max(cpu):.1f}] |", flush=True)
 
 
 def main() -> None:

@@ -183,6 +183,7 @@ def test_a_proposal_refutes_a_near_symmetry_its_batch_test_rejects():
             by = [e["by"] for e in report.events if e["hypothesis"] == h.index and e["event"] in ("rejected", "revoked")]
             assert by == ["proposal" if h.refuted else "sequence"]
         refuted += [h.refuted for h in eights]
+        assert ("by a proposal" in str(report)) == any(h.refuted for h in eights)
         # a refuted group is not raised again from undecided candidates: no flicker
         first = min((h.decided_at if h.status == "rejected" else h.revoked_at for h in eights if h.refuted), default=None)
         if first is not None:

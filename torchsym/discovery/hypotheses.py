@@ -149,7 +149,17 @@ class OnlineReport:
                  + ("" if self.centre is None else " about (" + ", ".join(f"{c:+.4f}" for c in self.centre) + ")"),
                  f"  alpha {self.params['alpha']:g} over every hypothesis, margin {self.params['delta']:.3f}"]
         for h in self.hypotheses:
-            took = "" if h["points"] is None else f" after {h['points']:,} points"
             lines.append(f"    #{h['index']} {h['group']:<6} proposed at {h['proposed_at']:>7,}: "
-                         f"{h['status']}{took} ({h['accepted']}/{h['elements']} elements accepted)")
+                         f"{_history(h)} ({h['accepted']}/{h['elements']} elements accepted)")
         return "\n".join(lines)
+
+
+def _history(h: dict) -> str:
+    """A hypothesis's decisions in words: a revoked one was confirmed first."""
+    by = " by a proposal" if h.get("refuted") else ""
+    if h["status"] == "pending":
+        return "pending"
+    if h["status"] == "revoked":
+        confirmed = "" if h["points"] is None else f"confirmed after {h['points']:,} points, "
+        return f"{confirmed}revoked at {h['revoked_at']:,}{by}"
+    return f"{h['status']} after {h['points']:,} points{by}"

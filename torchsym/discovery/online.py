@@ -181,6 +181,12 @@ class OnlineDiscovery:
         return Group.trivial(self.dim) if best is None else best.group
 
     @property
+    def confirmed_centre(self) -> torch.Tensor | None:
+        """``(d,)`` the point the confirmed group's elements fix (``None`` until one is confirmed)."""
+        best = self._best()
+        return None if best is None else best.centre.clone()
+
+    @property
     def undecided(self) -> list[Hypothesis]:
         """The hypotheses still under test."""
         return self._open()
@@ -194,10 +200,9 @@ class OnlineDiscovery:
 
     def report(self) -> OnlineReport:
         """A snapshot of what is decided now."""
-        best = self._best()
         return OnlineReport(
             dim=self.dim, num_points=self.num_points, group=self.confirmed_group,
-            centre=None if best is None else best.centre.clone(), decided=self.decided, decided_at=self.decided_at,
+            centre=self.confirmed_centre, decided=self.decided, decided_at=self.decided_at,
             hypotheses=[h.to_dict() for h in self.hypotheses], events=[dict(e) for e in self.events],
             params={"alpha": self.alpha, "delta": DELTA, "scale": self.scale, "knn": KNN, "lag": self.lag,
                     "max_reference": self.max_reference, "max_proposal": self.max_proposal,

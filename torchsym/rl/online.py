@@ -68,7 +68,6 @@ class OnlineGroup:
         self.group = Group.trivial(spec.dim)  # what the agent uses now
         self.events: list[dict] = []
         self._pending: list[np.ndarray] = []
-        self._seen = 0
         self._step = 0
         self._origin = None
         self._refused: list[tuple[Group, torch.Tensor | None]] = []  # with the centre it was refused about
@@ -116,7 +115,7 @@ class OnlineGroup:
         self.events.append({"step": self._step, "event": "taken up", "group": used.name})
 
     def _centre(self) -> torch.Tensor | None:
-        return self.tracker.report().centre
+        return self.tracker.confirmed_centre  # not report(): that builds every hypothesis's dict
 
     def _was_refused(self, found: Group) -> bool:
         """``found`` was refused about the centre the tracker reports now. A later proposal,

@@ -50,6 +50,7 @@ D1 = Group.from_matrices(torch.diag(torch.tensor([-1.0, 1.0], dtype=torch.float6
 # the demo triangle has a vertex on the y axis: its mirror lines are at 30, 90 and 150 degrees
 D3 = Group.from_matrices(torch.stack([rotation_2d([2 * math.pi / 3], dtype=torch.float64)[0], D1.elements[1]]))
 C1 = Group.trivial(2)
+Oh = Group.octahedral(full=True)
 
 CASES = {  # name: (cloud maker, discover kwargs, the shape's group axis-aligned (None: O(2)), turn it)
     "square-2000 num_tests=100": (_demo("square", 2000), {"num_tests": 100}, D4, True),
@@ -70,6 +71,10 @@ CASES = {  # name: (cloud maker, discover kwargs, the shape's group axis-aligned
     "ell-2000": (_demo("ell", 2000), {}, C1, True),
     "reacher-2000": (_demo("reacher", 2000), {}, None, False),
     "InvertedPendulum-v5 buffer_size=4": ("InvertedPendulum-v5", {"buffer_size": 4}, D1, False),
+    # a small cube's circles about its axes are undecided between the quarter turns: nearly full
+    "cube-500 aligned": (_demo("cube", 500), {}, Oh, False),
+    "cube-1000 aligned": (_demo("cube", 1000), {}, Oh, False),
+    "cube-1000": (_demo("cube", 1000), {}, Oh, True),
 }
 
 
@@ -89,8 +94,13 @@ def classify(report, truth: Group | None, turn: torch.Tensor) -> str:
 def run(name: str, seed: int) -> dict:
     make, kwargs, truth, turned = CASES[name]
     g = torch.Generator().manual_seed(seed)
-    angle = float(torch.rand(1, generator=g)) * 2 * math.pi if turned else 0.0
-    turn = rotation_2d([angle], dtype=torch.float64)[0]
+    if truth is not None and truth.dim == 3:  # a random rotation of space (Haar, by QR)
+        q, r = torch.linalg.qr(torch.randn(3, 3, generator=g, dtype=torch.float64))
+        turn = q * torch.sign(torch.diagonal(r)) if turned else torch.eye(3, dtype=torch.float64)
+        turn = turn * torch.linalg.det(turn).sign()
+    else:
+        angle = float(torch.rand(1, generator=g)) * 2 * math.pi if turned else 0.0
+        turn = rotation_2d([angle], dtype=torch.float64)[0]
     t0 = time.perf_counter()
     if isinstance(make, str):
         report = torchsym.discover(make, seed=seed, progress=False, **kwargs)

@@ -101,6 +101,19 @@ def test_a_ball_and_a_spherical_shell_are_o3(shell, seed):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("n,seed,turned", [(500, 57, False), (1000, 58, False), (1000, 59, True)])
+def test_a_small_cube_is_never_a_sphere(n, seed, turned):
+    # rotations about a small cube's axes are undecided between its quarter turns ("nearly full"
+    # circles); the octahedral rotations the SO(3) check tries must not be the cube's own
+    q = _random_orthogonal(torch.Generator().manual_seed(seed), True) if turned else torch.eye(3, dtype=torch.float64)
+    report = torchsym.discover(demo_points("cube", n, seed=seed).double() @ q.T, seed=seed)
+    assert report.group.is_finite, report.group.name
+    assert (q @ Group.octahedral(full=True).elements @ q.T).shape[0] % report.group.order == 0
+    truth = Group.from_matrices(q @ Group.octahedral(full=True).elements @ q.T, atol=1e-6)
+    assert all(truth.contains(m, atol=0.1) for m in report.group.elements), report.group.name
+
+
+@pytest.mark.slow
 def test_a_half_ball_on_a_table_stays_cinfv():
     report = torchsym.discover(demo_points("dome", 3000, seed=53), seed=53)
     assert report.group.name == "Cinfv"

@@ -211,17 +211,38 @@ def _nearly_full(res: FamilyResult) -> bool:
     return float((~(res.accepted | res.undecided)).double().mean()) <= _FULL_REJECTED
 
 
+# A turn taking the frame of the found axes to one no shape's symmetry axes are likely to share:
+# about (1, phi, phi^2) by 1 radian (phi the golden ratio), both generic
+_PHI = (1 + math.sqrt(5)) / 2
+_GENERIC_TURN = rotation_3d(torch.tensor([1.0, _PHI, _PHI**2], dtype=torch.float64), [1.0])[0]
+
+
 def _spherical(conts, test, threshold: float) -> Group | None:
     """SO(3) or O(3) when rotations about two different axes were accepted over the whole circle
-    and the rotations of the octahedral group (in any frame: SO(3) has no preferred one) each pass;
-    O(3) when its improper coset passes too. ``None`` otherwise (one axis at most)."""
+    and the rotations of the octahedral group each pass in a frame turned generically away from
+    those axes; O(3) when its improper coset passes too. ``None`` otherwise (one axis at most).
+
+    The frame matters although SO(3) has no preferred one: in the frame of the axes found, the
+    octahedral rotations are a cube's own symmetries, and a small buffer of a cube, whose
+    rotations about its axes are undecided between the quarter turns (so "nearly full"), would
+    pass them and come out O(3)."""
     axes = [a for _, a in conts if a is not True]
-    if not any(abs(float(a @ b)) < 0.9 for i, a in enumerate(axes) for b in axes[:i]):
+    pair = next(((a, b) for i, a in enumerate(axes) for b in axes[:i] if abs(float(a @ b)) < 0.9), None)
+    if pair is None:
         return None
-    rotations = Group.so3().discretize(24).elements[1:]
+    a0, a1 = (a.detach().double().cpu() for a in pair)
+    a0 = a0 / a0.norm()
+    a1 = a1 - (a1 @ a0) * a0
+    a1 = a1 / a1.norm()
+    frame = torch.stack([a0, a1, torch.linalg.cross(a0, a1)], 1) @ _GENERIC_TURN
+
+    def turned(group: Group) -> torch.Tensor:
+        return frame @ group.discretize(24).elements @ frame.T
+
+    rotations = turned(Group.so3())[1:]
     if not bool((test(rotations) >= threshold).all()):
         return None
-    full = Group.o3().discretize(24).elements
+    full = turned(Group.o3())
     improper = full[torch.linalg.det(full) < 0]
     return Group.o3() if bool((test(improper) >= threshold).all()) else Group.so3()
 

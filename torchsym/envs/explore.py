@@ -29,8 +29,8 @@ EXPLORATION_DEFAULTS: dict[str, dict] = {
     # its front/back asymmetry (the arm reaches ~0.1 m farther toward -x) is about what the
     # calibrated test resolves, and the group found changed with the seed (Cinfv, Cinf, C2v, Cs).
     # 200-step walks reach the arm's limits; 12x oversampling keeps as many walks in the raw
-    # stream as 50-step episodes at 3x. Then the calibrated mode finds the left/right mirror y -> -y
-    # (Cs, as on the kinematic buffer of the whole workspace) on seeds 0-9, for 4x the steps.
+    # stream as 50-step episodes at 3x, for 4x the steps. Even so the calibrated answer varies
+    # (at 5000 points Cs on about half the seeds, a false C2v on a third: docs/limitations.md).
     "FetchPush-v4": {"oversample": 12.0, "env_kwargs": {"max_episode_steps": 200}},
 }
 """Per-env exploration settings that :func:`collect` uses where its caller gives none:

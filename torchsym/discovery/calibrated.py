@@ -235,16 +235,11 @@ def _spherical(conts, test, threshold: float) -> Group | None:
     a1 = a1 - (a1 @ a0) * a0
     a1 = a1 / a1.norm()
     frame = torch.stack([a0, a1, torch.linalg.cross(a0, a1)], 1) @ _GENERIC_TURN
-
-    def turned(group: Group) -> torch.Tensor:
-        return frame @ group.discretize(24).elements @ frame.T
-
-    rotations = turned(Group.so3())[1:]
-    if not bool((test(rotations) >= threshold).all()):
+    full = frame @ Group.o3().discretize(24).elements @ frame.T  # Oh: the identity first, then O's rest
+    proper = torch.linalg.det(full) > 0
+    if not bool((test(full[proper][1:]) >= threshold).all()):
         return None
-    full = turned(Group.o3())
-    improper = full[torch.linalg.det(full) < 0]
-    return Group.o3() if bool((test(improper) >= threshold).all()) else Group.so3()
+    return Group.o3() if bool((test(full[~proper]) >= threshold).all()) else Group.so3()
 
 
 def _bounds(j: Judgement) -> torch.Tensor:

@@ -132,7 +132,7 @@ def test_obs_map_agrees_with_the_state_map(env_id):
     group = spec.default_group()
     env = make_env(env_id)
     try:
-        sim = _Sim(env, spec)
+        sim = _Sim(env, env_id)
         rng = np.random.default_rng(0)
         for i in range(4):
             env.reset(seed=i)

@@ -36,7 +36,7 @@ from torchsym.transforms import element_label
 
 from .specs import EnvSymmetrySpec, get_spec
 
-__all__ = ["ElementCheck", "DynamicsReport", "verify"]
+__all__ = ["ElementCheck", "DynamicsReport", "check_maps", "verify"]
 
 STATUSES = ("exact", "approximate", "fails")
 
@@ -56,6 +56,7 @@ class ElementCheck:
         termination_mismatches: rollouts where exactly one of the pair terminated.
         growth_median, growth_max: ``(horizon,)`` median / max error at each step (NaN where no
             rollout was still alive).
+        reward_terms: the ``reward_*`` entries of the env's ``info`` the element changes.
     """
 
     index: int
@@ -68,6 +69,7 @@ class ElementCheck:
     termination_mismatches: int
     growth_median: list[float]
     growth_max: list[float]
+    reward_terms: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -171,12 +173,12 @@ class DynamicsReport:
 class _Sim:
     """Get/set the full state of a MuJoCo env or CartPole, and step it without wrappers."""
 
-    def __init__(self, env, spec: EnvSymmetrySpec):
-        self.env, self.raw, self.spec = env, env.unwrapped, spec
+    def __init__(self, env, env_id: str):
+        self.env, self.raw = env, env.unwrapped
         self.mujoco = hasattr(self.raw, "set_state") and hasattr(self.raw, "data")
         if not self.mujoco and not hasattr(self.raw, "state"):
             raise ValueError(f"verify() can set the state of MuJoCo envs and CartPole only; "
-                             f"{spec.env_id} is {type(self.raw).__name__}")
+                             f"{env_id} is {type(self.raw).__name__}")
 
     def get(self) -> np.ndarray:
         if self.mujoco:
@@ -195,22 +197,25 @@ class _Sim:
         return np.asarray(self.raw.state, dtype=np.float64).copy()
 
     def step(self, action):
-        obs, reward, terminated, _, _ = self.raw.step(action)
-        return np.asarray(obs, dtype=np.float64), float(reward), bool(terminated)
+        obs, reward, terminated, _, info = self.raw.step(action)
+        terms = {k: v for k, v in info.items() if k.startswith("reward") and np.ndim(v) == 0}
+        return np.asarray(obs, dtype=np.float64), float(reward), bool(terminated), terms
 
 
 def _rollout(sim: _Sim, state, actions):
-    """Observations ``(T+1, n)``, rewards ``(T,)``, and how many steps ran before termination."""
+    """Observations ``(T+1, n)``, rewards ``(T,)``, how many steps ran before termination, and
+    the ``reward_*`` terms of each step's info."""
     obs = [sim.set(state)]
-    rewards, alive = [], len(actions)
+    rewards, infos, alive = [], [], len(actions)
     for t, a in enumerate(actions):
-        o, r, term = sim.step(a)
+        o, r, term, terms = sim.step(a)
         obs.append(o)
         rewards.append(r)
+        infos.append(terms)
         if term:
             alive = t + 1
             break
-    return np.array(obs), np.array(rewards), alive
+    return np.array(obs), np.array(rewards), alive, infos
 
 
 def _sample_states(env, sim: _Sim, rng: np.random.Generator, n: int, warmup: int, seed: int):
@@ -242,6 +247,7 @@ def verify(
     env_id: str,
     group: Group | None = None,
     *,
+    spec: EnvSymmetrySpec | None = None,
     num_states: int = 32,
     horizon: int = 10,
     warmup: int = 20,
@@ -253,10 +259,11 @@ def verify(
     """Check every element of ``group`` against ``env_id``'s dynamics.
 
     Args:
-        env_id: an env with a registered spec (:func:`torchsym.envs.specs.get_spec`) whose
-            state can be set (the MuJoCo envs and CartPole-v1).
+        env_id: an env whose state can be set (the MuJoCo envs and CartPole-v1).
         group: a finite group in the env's workspace dimension (discretise a continuous one);
             default: the spec's :meth:`~torchsym.envs.specs.EnvSymmetrySpec.default_group`.
+        spec: the spec to check (default: the one registered for ``env_id``,
+            :func:`torchsym.envs.specs.get_spec`), e.g. one :func:`torchsym.envs.infer_spec` made.
         num_states: sampled start states; each gets one random action sequence.
         horizon: steps per rollout (the error growth is reported per step).
         warmup: up to this many random steps after a seeded reset to sample a state.
@@ -274,7 +281,10 @@ def verify(
             without a state map (FetchPush), bad arguments.
     """
     _check_args(num_states, horizon, atol, approx_atol, seed)
-    spec = get_spec(env_id)
+    if spec is None:
+        spec = get_spec(env_id)
+    elif not isinstance(spec, EnvSymmetrySpec):
+        raise TypeError(f"spec must be an EnvSymmetrySpec, got {type(spec).__name__}")
     group = spec.default_group() if group is None else group
     if not isinstance(group, Group):
         raise TypeError(f"group must be a torchsym Group, got {type(group).__name__}")
@@ -282,39 +292,65 @@ def verify(
     if spec.state_fields is None:
         raise ValueError(f"verify() cannot check {env_id}: {spec.no_state_reason}")
 
+    def maps(k):
+        g = group.elements[k]
+        return (lambda s: spec.transform_state(g, s), lambda a: spec.transform_action(group, k, a),
+                lambda o: spec.transform_obs(group, k, o))
+
+    checks = check_maps(env_id, [group.elements[k] for k in range(group.order)],
+                        [maps(k) for k in range(group.order)], num_states=num_states,
+                        horizon=horizon, warmup=warmup, atol=atol, approx_atol=approx_atol,
+                        seed=seed, progress=progress, discrete=spec.discrete)
+    params = {"num_states": num_states, "horizon": horizon, "warmup": warmup, "atol": atol,
+              "approx_atol": approx_atol, "seed": seed}
+    return DynamicsReport(env_id, group, checks, params)
+
+
+def check_maps(env_id: str, elements, maps, *, num_states: int = 32, horizon: int = 10,
+               warmup: int = 20, atol: float = 1e-6, approx_atol: float = 1e-2, seed: int = 0,
+               progress: bool = True, discrete: bool = False) -> list[ElementCheck]:
+    """The dynamics check of explicit maps: ``maps[k] = (state_fn, action_fn, obs_fn)`` for the
+    workspace element ``elements[k]`` (the engine of :func:`verify`; arguments as there).
+
+    Each :class:`ElementCheck` also names, in ``reward_terms``, the ``reward_*`` entries of the
+    env's ``info`` that the element changes (why a symmetry of the dynamics is not one of the
+    task: Swimmer's forward reward under a turn)."""
     from .explore import make_env
 
     env = make_env(env_id)
     try:
-        sim = _Sim(env, spec)
+        sim = _Sim(env, env_id)
         rng = np.random.default_rng(seed)
         env.action_space.seed(seed)
         states = _sample_states(env, sim, rng, num_states, warmup, seed)
         plans = [[env.action_space.sample() for _ in range(horizon)] for _ in states]
         refs = [_rollout(sim, s, p) for s, p in zip(states, plans)]
         checks = []
-        bar = progress_bar(range(group.order), progress=progress, desc=f"verify {env_id}", leave=False)
+        bar = progress_bar(range(len(elements)), progress=progress, desc=f"verify {env_id}", leave=False)
         for k in bar:
-            g = group.elements[k]
+            state_fn, action_fn, obs_fn = maps[k]
             errs = np.full((num_states, horizon), np.nan)
-            reward_err, mismatches = 0.0, 0
-            for i, (s, plan, (obs, rew, alive)) in enumerate(zip(states, plans, refs)):
-                gplan = [spec.transform_action(group, k, a) for a in plan]
-                if not spec.discrete:
+            reward_err, mismatches, terms = 0.0, 0, {}
+            for i, (s, plan, (obs, rew, alive, info)) in enumerate(zip(states, plans, refs)):
+                gplan = [action_fn(a) for a in plan]
+                if not discrete:
                     gplan = [np.asarray(a, dtype=env.action_space.dtype) for a in gplan]
-                gobs, grew, galive = _rollout(sim, spec.transform_state(g, s), gplan)
+                gobs, grew, galive, ginfo = _rollout(sim, state_fn(s), gplan)
                 n = min(alive, galive)
-                mapped = spec.transform_obs(group, k, obs[1 : n + 1])
+                mapped = obs_fn(obs[1 : n + 1])
                 errs[i, :n] = np.abs(mapped - gobs[1 : n + 1]).max(-1)
                 if n:
                     reward_err = max(reward_err, float(np.abs(rew[:n] - grew[:n]).max()))
+                    for key in info[0]:
+                        diff = max(abs(float(a[key]) - float(b[key])) for a, b in zip(info[:n], ginfo[:n]))
+                        terms[key] = max(terms.get(key, 0.0), diff)
                 mismatches += int(alive != galive)
-            checks.append(_classify(k, g, errs, reward_err, mismatches, atol, approx_atol))
+            check = _classify(k, elements[k], errs, reward_err, mismatches, atol, approx_atol)
+            check.reward_terms = sorted(key for key, d in terms.items() if d > approx_atol)
+            checks.append(check)
     finally:
         env.close()
-    params = {"num_states": num_states, "horizon": horizon, "warmup": warmup, "atol": atol,
-              "approx_atol": approx_atol, "seed": seed}
-    return DynamicsReport(env_id, group, checks, params)
+    return checks
 
 
 def _classify(k, g, errs, reward_err, mismatches, atol, approx_atol) -> ElementCheck:

@@ -16,6 +16,7 @@ from .buffer import (
     voxel_downsample,
 )
 from .effectors import (
+    CartPoleEffector,
     Effector,
     FetchGripperFromReset,
     FunctionEffector,
@@ -31,6 +32,7 @@ from .specs import EnvSymmetrySpec, get_spec, register_spec, registered_specs
 from .verify import DynamicsReport, verify
 
 __all__ = [
+    "CartPoleEffector",
     "Coverage",
     "DynamicsReport",
     "Effector",

@@ -39,6 +39,7 @@ __all__ = [
     "Effector",
     "FunctionEffector",
     "InvertedPendulumEffector",
+    "CartPoleEffector",
     "ReacherFingertip",
     "FetchGripperFromReset",
     "register_effector",
@@ -87,6 +88,20 @@ class InvertedPendulumEffector:
     def point(self, env, obs) -> np.ndarray:
         qpos = env.unwrapped.data.qpos
         return np.array([qpos[0], np.cos(qpos[1])], dtype=np.float64)
+
+
+class CartPoleEffector:
+    """CartPole-v1: ``(x, cos theta)`` from the state ``(x, x_dot, theta, theta_dot)``, the same
+    workspace as :class:`InvertedPendulumEffector` (cart position, height of the pole's tip)."""
+
+    dim = 2
+
+    def reset(self, env, obs) -> None:
+        pass
+
+    def point(self, env, obs) -> np.ndarray:
+        state = np.asarray(env.unwrapped.state, dtype=np.float64)
+        return np.array([state[0], np.cos(state[2])], dtype=np.float64)
 
 
 class ReacherFingertip:
@@ -175,5 +190,6 @@ def get_effector(env_id: str) -> Effector:
 
 
 register_effector("InvertedPendulum-v5", InvertedPendulumEffector())
+register_effector("CartPole-v1", CartPoleEffector())
 register_effector("Reacher-v5", ReacherFingertip())
 register_effector("FetchPush-v4", FetchGripperFromReset())

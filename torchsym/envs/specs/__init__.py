@@ -14,6 +14,7 @@ kind                      block for a workspace element :math:`g` (``d x d``)   
 :func:`pseudo_vector`     :math:`\\det g \\cdot g` (angular velocity in 3-D, small rotations)  d
 :func:`component`         :math:`g_{ii}` (the cart's x under :math:`x \\to -x`)           1
 :func:`custom`            any callable ``g -> (n, n)``                                  n
+:func:`tabulated`         explicit blocks for a finite set of elements (inferred)      n
 :func:`angle`             (state only, nonlinear) a direction angle ``q`` goes to the
                           angle of :math:`g (\\cos q, \\sin q)`                          1
 ========================  ==========================================================  ========
@@ -59,6 +60,7 @@ from torchsym.envs.specs.kinds import (
     pseudo_scalar,
     pseudo_vector,
     scalar,
+    tabulated,
     vector,
 )
 from torchsym.envs.specs.spec import EnvSymmetrySpec, Field
@@ -75,6 +77,7 @@ __all__ = [
     "component",
     "custom",
     "angle",
+    "tabulated",
     "get_spec",
     "register_spec",
     "registered_specs",

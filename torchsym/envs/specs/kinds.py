@@ -10,7 +10,7 @@ import numpy as np
 import torch
 
 __all__ = ["Kind", "angle", "component", "custom", "planar_vector", "pseudo_scalar", "pseudo_vector",
-           "scalar", "vector"]
+           "scalar", "tabulated", "vector"]
 
 _DTYPE = torch.float64
 
@@ -133,3 +133,42 @@ def angle() -> Kind:
     """A direction angle in the ``xy`` plane (state only): :math:`q \\mapsto \\arg(g\\,(\\cos q,
     \\sin q))`. Nonlinear, so it cannot be part of an observation or action representation."""
     return Kind("angle", 1, None, _apply_angle)
+
+
+def tabulated(elements, blocks, *, offsets=None, name: str = "tabulated") -> Kind:
+    """Explicit blocks for the finite set ``elements`` (``(K, d, d)``): ``blocks[k]`` (``(K, n,
+    n)``) is the block of ``elements[k]``; what :func:`torchsym.envs.infer_spec` found.
+
+    With ``offsets`` (``(K, n)``) the kind is affine, ``x -> blocks[k] x + offsets[k]``, hence
+    nonlinear (state only: a hinge that absorbs a rotation turns by its angle). An element
+    that is not one of ``elements`` (to 1e-6) raises ``ValueError``.
+    """
+    els = torch.as_tensor(np.asarray(elements), dtype=_DTYPE)
+    mats = torch.as_tensor(np.asarray(blocks), dtype=_DTYPE)
+    if els.ndim != 3 or mats.ndim != 3 or len(els) != len(mats) or mats.shape[1] != mats.shape[2]:
+        raise ValueError(f"tabulated kind {name!r}: elements (K, d, d) and blocks (K, n, n) needed, "
+                         f"got {tuple(els.shape)} and {tuple(mats.shape)}")
+    offs = None if offsets is None else torch.as_tensor(np.asarray(offsets), dtype=_DTYPE)
+    if offs is not None and offs.shape != mats.shape[:2]:
+        raise ValueError(f"tabulated kind {name!r}: offsets must be {tuple(mats.shape[:2])}, got {tuple(offs.shape)}")
+
+    def index(g: torch.Tensor) -> int:
+        g = g.to(_DTYPE)
+        if g.shape != els.shape[1:]:
+            raise ValueError(f"tabulated kind {name!r} holds {els.shape[1]}-D elements, got shape {tuple(g.shape)}")
+        err = (els - g).abs().flatten(1).max(1).values
+        k = int(torch.argmin(err))
+        if err[k] > 1e-6:
+            raise ValueError(f"tabulated kind {name!r} has no block for {np.round(g.numpy(), 4).tolist()}: "
+                             f"it holds {len(els)} elements")
+        return k
+
+    n = mats.shape[1]
+    if offs is None:
+        return Kind(name, n, lambda g: mats[index(g)].clone())
+
+    def apply(g, x):
+        k = index(g)
+        return x @ mats[k].T + offs[k]
+
+    return Kind(name, n, None, apply)

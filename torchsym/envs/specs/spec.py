@@ -104,6 +104,9 @@ class EnvSymmetrySpec:
             a seeded generic direction (finite groups only).
         frame_group_fn: ``fn() -> Group``: the group a frame should use when it can use more than
             :meth:`default_group` (Reacher: O(2) itself, not its discretisation D8).
+        obs_origin: ``(obs_size,)``, the symmetry origin in observation coordinates, given
+            directly (an inferred spec, whose one field covers the whole observation); overrides
+            the positional fields and :attr:`origin` in :attr:`obs_offset`.
     """
 
     env_id: str
@@ -122,6 +125,7 @@ class EnvSymmetrySpec:
     no_state_reason: str = "its state cannot be mirrored"
     frame: tuple[str, ...] | None = None
     frame_group_fn: Callable | None = None
+    obs_origin: np.ndarray | None = None
     _offset: np.ndarray | None = field(default=None, repr=False)
     _reps: dict = field(default_factory=dict, repr=False)
 
@@ -254,7 +258,9 @@ class EnvSymmetrySpec:
         """``(obs_size,)``: the origin in each positional field, zero elsewhere (cached)."""
         if self._offset is None:
             off = np.zeros(self.obs_size)
-            if any(f.positional for f in self.obs_fields):
+            if self.obs_origin is not None:
+                off = np.asarray(self.obs_origin, dtype=np.float64).reshape(self.obs_size).copy()
+            elif any(f.positional for f in self.obs_fields):
                 o = self.origin_point()
                 for f in self.obs_fields:
                     if f.positional:

@@ -260,3 +260,30 @@ def test_a_bad_import_is_one_line_and_status_2(tmp_path, capsys):
             main(["--import", name, "discover", "--demo", "square"])
         assert err.value.code == 2
         assert message in capsys.readouterr().err
+
+
+def test_infer_spec_writes_a_spec_that_verify_and_train_take(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("TORCHSYM_CACHE", str(tmp_path / "cache"))
+    out = tmp_path / "swimmer"
+    assert main(["infer-spec", "Swimmer-v5", "--states", "8", "--quiet", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "Swimmer-v5: D1" in printed and "forward" in printed
+    assert main(["verify", "Swimmer-v5", "--spec", str(out / "spec.json"), "--states", "4", "--quiet"]) == 0
+    assert "confirmed group: D1" in capsys.readouterr().out
+    run = tmp_path / "run"
+    assert main(["train", "Swimmer-v5", "--agent", "equivariant", "--spec", str(out / "spec.json"),
+                 "--steps", "200", "--eval-every", "100", "--eval-episodes", "1", "--quiet", "--out", str(run)]) == 0
+    config = json.loads((run / "config.json").read_text())
+    assert config["group"] == "D1" and config["spec"] == "given"
+
+
+def test_infer_spec_errors(tmp_path):
+    with pytest.raises(SystemExit, match="--origin needs the 3 world coordinates"):
+        main(["infer-spec", "Swimmer-v5", "--origin", "1,2", "--quiet"])
+    with pytest.raises(SystemExit, match="no MuJoCo model and no registered effector"):
+        main(["infer-spec", "MountainCar-v0", "--quiet"])
+    (tmp_path / "f").write_text("x")
+    with pytest.raises(SystemExit, match="is a file, not a folder"):
+        main(["infer-spec", "Swimmer-v5", "--quiet", "--out", str(tmp_path / "f")])
+    with pytest.raises(SystemExit, match="no such file"):
+        main(["train", "Swimmer-v5", "--spec", str(tmp_path / "missing.json"), "--quiet"])

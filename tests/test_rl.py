@@ -573,3 +573,16 @@ def test_train_on_the_discovered_group_caches_it_and_names_what_differs(tmp_path
     assert "D2" in note and "found but not in the spec's" in note and "rotation 180 deg" in note
     with pytest.raises(ValueError, match="group='discover' for CartPole-v1"):
         train("CartPole-v1", "equivariant", group="discover", steps=10, progress=False)
+
+
+def test_train_infers_a_spec_for_an_env_without_one(tmp_path, monkeypatch):
+    """spec='infer' on Swimmer (no built-in spec): the inferred mirror, cached for the next run."""
+    from torchsym.rl import train
+
+    monkeypatch.setenv("TORCHSYM_CACHE", str(tmp_path))
+    result = train("Swimmer-v5", "canonical", spec="infer", steps=200, eval_every=100, eval_episodes=1,
+                   progress=False)
+    assert result.config["group"] == "D1" and result.config["spec"] == "inferred"
+    assert len(list(tmp_path.glob("infer-Swimmer-v5-*.json"))) == 1
+    with pytest.raises(ValueError, match="spec must be None, 'infer' or an EnvSymmetrySpec"):
+        train("Swimmer-v5", "plain", spec="guess", steps=10, progress=False)

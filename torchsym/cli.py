@@ -184,8 +184,16 @@ def _verify(args) -> int:
 
     out = _check_out(args)
     try:
-        group, how = _verify_group(args)
-        report = verify(args.env_id, group, num_states=args.states, horizon=args.horizon,
+        spec = _spec_arg(args.spec) if args.spec != "infer" else None
+        if args.spec == "infer":
+            from .envs.inference import infer_spec
+
+            spec = infer_spec(args.env_id, seed=args.seed, progress=not args.quiet).spec
+        if spec is not None and args.group == "default":
+            group, how = spec.default_group(), f"the given spec's group: {spec.default_group().name}"
+        else:
+            group, how = _verify_group(args)
+        report = verify(args.env_id, group, spec=spec, num_states=args.states, horizon=args.horizon,
                         seed=args.seed, progress=not args.quiet)
     except (ValueError, TypeError, ImportError) as exc:
         raise CLIError(f"{exc}")
@@ -194,6 +202,41 @@ def _verify(args) -> int:
     if out is not None:
         _write_together(out, {"verify.json": report.save, "verify.png": report.plot})
     return 0 if report.passed else 1
+
+
+def _spec_arg(value):
+    """``--spec``: ``None`` (the registered spec), ``infer``, or a spec.json from ``infer-spec --out``."""
+    if value is None or value == "infer":
+        return value
+    from .envs.inference import SpecInference
+
+    return SpecInference.load(_readable_file(value, "--spec")).spec
+
+
+def _infer_spec(args) -> int:
+    from .envs.inference import infer_spec
+
+    out = _check_out(args)
+    origin = None
+    if args.origin is not None:
+        try:
+            origin = [float(v) for v in args.origin.split(",")]
+        except ValueError:
+            raise CLIError(f"--origin must be comma-separated numbers, got {args.origin!r}") from None
+        if len(origin) != 3:
+            raise CLIError(f"--origin needs the 3 world coordinates of the fixed point, got {args.origin!r}")
+    try:
+        group = None
+        if args.group is not None:
+            group, _ = _verify_group(args)
+        result = infer_spec(args.env_id, group, num_states=args.states, horizon=args.horizon,
+                            origin=origin, seed=args.seed, progress=not args.quiet)
+    except (ValueError, TypeError, ImportError) as exc:
+        raise CLIError(f"{exc}")
+    print(result)
+    if out is not None:
+        _write_together(out, {"spec.json": result.save})  # SpecInference.load(path).register() uses it
+    return 0
 
 
 def _train(args) -> int:
@@ -212,9 +255,10 @@ def _train(args) -> int:
             group = Group.load(_readable_file(args.group, "--group"))
             if not group.is_finite and args.agent != "canonical":  # a frame can use it as it is
                 group = group.discretize(args.discretize)
+        spec = _spec_arg(args.spec)
         result = train(args.env_id, args.agent, steps=args.steps, seed=args.seed, out=out,
                        group=group, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
-                       progress=not args.quiet)
+                       progress=not args.quiet, spec=spec)
     except (ValueError, TypeError, ImportError) as exc:
         raise CLIError(f"{exc}")
     print(f"{args.env_id} {args.agent} seed {args.seed}: {args.steps} steps, "
@@ -273,6 +317,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "now; or a group.json written by `torchsym discover --out`")
     v.add_argument("--source", choices=("explore", "kinematics"), default="explore",
                    help="buffer for --group discover (default explore)")
+    v.add_argument("--spec", default=None, metavar="infer | SPEC.json",
+                   help="the spec to check: infer it now, or a spec.json from `torchsym infer-spec --out`; "
+                        "default: the registered spec")
     v.add_argument("--discretize", type=int, default=8,
                    help="a continuous group is replaced by this many rotations (and mirrors), "
                         "default 8 (the canonical agent keeps it continuous)")
@@ -283,6 +330,28 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--out", default=None, help="folder to write verify.json and verify.png into")
     v.add_argument("--force", action="store_true", help="allow writing into a non-empty --out folder")
     v.set_defaults(func=_verify)
+
+    i = sub.add_parser("infer-spec", help="infer how the workspace symmetries act on an env's state, observation "
+                                          "and action, from its simulator",
+                       description="Try every candidate element (D8 for a planar model, the 48 signed "
+                                   "permutations in 3-D, or --group), find its state, action and "
+                                   "observation maps, check them on the simulator, and keep the largest "
+                                   "subgroup that passes.")
+    i.add_argument("env_id", metavar="ENV_ID", help="a MuJoCo env (Swimmer-v5, Ant-v5, ...) or CartPole-v1")
+    i.add_argument("--group", default=None,
+                   help="default: the candidates; discover: run discovery now; or a group.json")
+    i.add_argument("--source", choices=("explore", "kinematics"), default="explore",
+                   help="buffer for --group discover (default explore)")
+    i.add_argument("--discretize", type=int, default=8,
+                   help="a continuous --group is replaced by this many rotations (and mirrors), default 8")
+    i.add_argument("--origin", default=None, metavar="X,Y,Z", help="the world point the symmetries fix (default 0)")
+    i.add_argument("--states", type=int, default=32, help="start states of the simulator check (default 32)")
+    i.add_argument("--horizon", type=int, default=10, help="steps per check rollout (default 10)")
+    i.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    i.add_argument("--quiet", action="store_true", help="no progress bars")
+    i.add_argument("--out", default=None, help="folder to write spec.json into")
+    i.add_argument("--force", action="store_true", help="allow writing into a non-empty --out folder")
+    i.set_defaults(func=_infer_spec)
 
     t = sub.add_parser("train", help="train SAC (Box actions) or DQN (CartPole) with or without the symmetry",
                        description="One seeded run; the same hyper-parameters for every --agent.")
@@ -299,6 +368,9 @@ def build_parser() -> argparse.ArgumentParser:
     t.add_argument("--discretize", type=int, default=8,
                    help="a continuous group is replaced by this many rotations (and mirrors), "
                         "default 8 (the canonical agent keeps it continuous)")
+    t.add_argument("--spec", default=None, metavar="infer | SPEC.json",
+                   help="infer: the spec torchsym.envs.infer_spec finds from the simulator (cached); or a "
+                        "spec.json written by `torchsym infer-spec --out`; default: the registered spec")
     t.add_argument("--eval-every", type=int, default=1000, help="steps between evaluations (default 1000)")
     t.add_argument("--eval-episodes", type=int, default=10, help="episodes per evaluation (default 10)")
     t.add_argument("--quiet", action="store_true", help="no progress bar")

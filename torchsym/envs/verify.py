@@ -13,9 +13,12 @@ action sequence and measures, at every step of the horizon, the largest observat
 :math:`\\|g \\cdot o_t - o'_t\\|_\\infty` and the reward error. Each element is classed
 
 * ``exact``: every error over the whole horizon is below ``atol``;
-* ``approximate``: not exact, but the one-step error is below ``approx_atol`` (a slightly broken
-  symmetry, such as InvertedPendulum's tilted pole, whose mirror trajectories drift apart);
-* ``fails``: the one-step error (or the reward, or termination) disagrees.
+* ``approximate``: not exact, but the one-step observation error and every reward error are
+  below ``approx_atol`` (a slightly broken symmetry, such as InvertedPendulum's tilted pole,
+  whose mirror trajectories drift apart until one of them may end a step earlier: a
+  termination mismatch after the first step is allowed, and the reward of that step is not
+  compared);
+* ``fails``: the one-step error or a reward disagrees, or one of the pair ends at the first step.
 
 Errors are compared in observation space, so angles need no wrapping.
 """
@@ -177,8 +180,8 @@ class _Sim:
         self.env, self.raw = env, env.unwrapped
         self.mujoco = hasattr(self.raw, "set_state") and hasattr(self.raw, "data")
         if not self.mujoco and not hasattr(self.raw, "state"):
-            raise ValueError(f"verify() can set the state of MuJoCo envs and CartPole only; "
-                             f"{env_id} is {type(self.raw).__name__}")
+            raise ValueError(f"only the state of MuJoCo envs and of envs with a `state` array "
+                             f"(CartPole) can be set; {env_id} is {type(self.raw).__name__}")
 
     def get(self) -> np.ndarray:
         if self.mujoco:
@@ -203,19 +206,18 @@ class _Sim:
 
 
 def _rollout(sim: _Sim, state, actions):
-    """Observations ``(T+1, n)``, rewards ``(T,)``, how many steps ran before termination, and
-    the ``reward_*`` terms of each step's info."""
+    """Observations ``(T+1, n)``, rewards ``(T,)``, the steps taken, whether the last one
+    terminated, and the ``reward_*`` terms of each step's info."""
     obs = [sim.set(state)]
-    rewards, infos, alive = [], [], len(actions)
-    for t, a in enumerate(actions):
-        o, r, term, terms = sim.step(a)
+    rewards, infos, ended = [], [], False
+    for a in actions:
+        o, r, ended, terms = sim.step(a)
         obs.append(o)
         rewards.append(r)
         infos.append(terms)
-        if term:
-            alive = t + 1
+        if ended:
             break
-    return np.array(obs), np.array(rewards), alive, infos
+    return np.array(obs), np.array(rewards), len(rewards), ended, infos
 
 
 def _sample_states(env, sim: _Sim, rng: np.random.Generator, n: int, warmup: int, seed: int):
@@ -330,22 +332,28 @@ def check_maps(env_id: str, elements, maps, *, num_states: int = 32, horizon: in
         for k in bar:
             state_fn, action_fn, obs_fn = maps[k]
             errs = np.full((num_states, horizon), np.nan)
-            reward_err, mismatches, terms = 0.0, 0, {}
-            for i, (s, plan, (obs, rew, alive, info)) in enumerate(zip(states, plans, refs)):
+            reward_err, ends_first, mismatches, terms = 0.0, False, 0, {}
+            for i, (s, plan, (obs, rew, steps, ended, info)) in enumerate(zip(states, plans, refs)):
                 gplan = [action_fn(a) for a in plan]
                 if not discrete:
                     gplan = [np.asarray(a, dtype=env.action_space.dtype) for a in gplan]
-                gobs, grew, galive, ginfo = _rollout(sim, state_fn(s), gplan)
-                n = min(alive, galive)
+                gobs, grew, gsteps, gended, ginfo = _rollout(sim, state_fn(s), gplan)
+                n = min(steps, gsteps)
+                mismatch = (steps, ended) != (gsteps, gended)
                 mapped = obs_fn(obs[1 : n + 1])
                 errs[i, :n] = np.abs(mapped - gobs[1 : n + 1]).max(-1)
-                if n:
-                    reward_err = max(reward_err, float(np.abs(rew[:n] - grew[:n]).max()))
+                # the step where only one of the pair ends is a termination mismatch, its reward
+                # (0 against 1 for a survival bonus) not a reward error
+                m = n - 1 if mismatch else n
+                if m:
+                    reward_err = max(reward_err, float(np.abs(rew[:m] - grew[:m]).max()))
                     for key in info[0]:
-                        diff = max(abs(float(a[key]) - float(b[key])) for a, b in zip(info[:n], ginfo[:n]))
+                        diff = max(abs(float(a[key]) - float(b[key])) for a, b in zip(info[:m], ginfo[:m]))
                         terms[key] = max(terms.get(key, 0.0), diff)
-                mismatches += int(alive != galive)
-            check = _classify(k, elements[k], errs, reward_err, mismatches, atol, approx_atol)
+                if mismatch and n == 1:
+                    ends_first = True  # one of the pair ended at the first step
+                mismatches += int(mismatch)
+            check = _classify(k, elements[k], errs, reward_err, ends_first, mismatches, atol, approx_atol)
             check.reward_terms = sorted(key for key, d in terms.items() if d > approx_atol)
             checks.append(check)
     finally:
@@ -353,7 +361,10 @@ def check_maps(env_id: str, elements, maps, *, num_states: int = 32, horizon: in
     return checks
 
 
-def _classify(k, g, errs, reward_err, mismatches, atol, approx_atol) -> ElementCheck:
+def _classify(k, g, errs, reward_err, ends_first, mismatches, atol, approx_atol) -> ElementCheck:
+    # An approximate symmetry's pair drifts apart over the horizon, and near a termination
+    # boundary (InvertedPendulum's |theta| = 0.2) one of them may end a step before the other:
+    # allowed, except at the first step.
     with np.errstate(all="ignore"):
         import warnings
 
@@ -366,7 +377,7 @@ def _classify(k, g, errs, reward_err, mismatches, atol, approx_atol) -> ElementC
     one = float(np.nanmax(errs[:, 0])) if np.isfinite(errs[:, 0]).any() else 0.0
     if max_err <= atol and reward_err <= atol and mismatches == 0:
         status = "exact"
-    elif one <= approx_atol and reward_err <= approx_atol:
+    elif one <= approx_atol and reward_err <= approx_atol and not ends_first:
         status = "approximate"
     else:
         status = "fails"

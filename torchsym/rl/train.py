@@ -147,15 +147,30 @@ class TrainResult:
 # ----------------------------------------------------------------------------- validation
 
 
-def _get_spec(env_id):
+def _get_spec(env_id, spec=None, progress: bool = True):
+    """The registered spec (``spec=None``), the inferred one (``"infer"``) or ``spec`` itself."""
     if not isinstance(env_id, str):
         raise ValueError(f"env_id must be an environment id string, got {env_id!r}")
-    from torchsym.envs.specs import get_spec
+    from torchsym.envs.specs import EnvSymmetrySpec, get_spec
 
+    if isinstance(spec, EnvSymmetrySpec):
+        if spec.env_id != env_id:
+            raise ValueError(f"spec is {spec.env_id}'s, not {env_id}'s")
+        return spec
+    if isinstance(spec, str) and spec == "infer":
+        from torchsym.rl.inferred import inferred_spec
+
+        try:
+            return inferred_spec(env_id, progress=progress)[0].spec
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"spec='infer' for {env_id}: {exc}") from None
+    if spec is not None:
+        raise ValueError(f"spec must be None, 'infer' or an EnvSymmetrySpec, got {spec!r}")
     try:
         return get_spec(env_id)
     except (KeyError, ValueError) as exc:
-        raise ValueError(f"env_id {env_id!r} has no symmetry spec: {exc}") from None
+        raise ValueError(f"env_id {env_id!r} has no symmetry spec: {exc}; spec='infer' infers one "
+                         "from the simulator") from None
 
 
 def _config(discrete: bool, env_id: str, hparams: Mapping):
@@ -224,6 +239,7 @@ def train(
     progress: bool = True,
     check_dynamics: bool = True,
     frame=None,
+    spec=None,
     **hparams,
 ) -> TrainResult:
     """Train one agent on one environment and return its learning curve.
@@ -258,6 +274,10 @@ def train(
             element gives a ``UserWarning``. Skipped for envs whose state cannot be set.
         frame: the ``canonical`` agent's :class:`~torchsym.nn.frames.Frame` (default
             ``frame_for(spec, group)``).
+        spec: the symmetry spec: ``None``, the one registered for ``env_id``; ``"infer"``, the
+            one :func:`torchsym.envs.infer_spec` finds from the simulator (cached on disk, see
+            :mod:`torchsym.rl.inferred`; its group is the default group); or an
+            :class:`~torchsym.envs.specs.EnvSymmetrySpec`.
         **hparams: fields of :class:`~torchsym.rl.SACConfig` (Box actions) or
             :class:`~torchsym.rl.DQNConfig` (discrete actions).
 
@@ -279,7 +299,8 @@ def train(
         raise ValueError(f"group='online' grows the group during training, which agents {ONLINE_AGENTS} can take up "
                          f"in place; got agent={agent!r} (the equivariant layers are built for one group: use "
                          f"group='discover' for it)")
-    spec = _get_spec(env_id)
+    spec_source = "registered" if spec is None else ("inferred" if isinstance(spec, str) else "given")
+    spec = _get_spec(env_id, spec, progress)
     cfg = _config(bool(spec.discrete), env_id, hparams)
     spec_group = spec.frame_group() if agent == "canonical" else spec.default_group()
     if online:
@@ -300,7 +321,7 @@ def train(
         raise ValueError(f"check_dynamics must be a bool, got {check_dynamics!r}")
     checks = check_dynamics and agent != "plain" and spec.state_fields is not None
     if checks and not online:
-        _check_dynamics(env_id, finite)
+        _check_dynamics(env_id, finite, spec)
     out = _prepare_out(out)
 
     import gymnasium as gym
@@ -319,10 +340,10 @@ def train(
         watcher = None
         if online:
             watcher = OnlineGroup(env_id, spec, learner, seed=seed, continuous_check=CONTINUOUS_CHECK,
-                                  check=(lambda g: _check_dynamics(env_id, g)) if checks else None)
+                                  check=(lambda g: _check_dynamics(env_id, g, spec)) if checks else None)
         config = {
             "env_id": env_id, "agent": agent, "steps": steps, "seed": seed,
-            "group": "online" if online else group.name,
+            "group": "online" if online else group.name, "spec": spec_source,
             "group_order": None if online or not group.is_finite else group.order,
             "eval_every": eval_every, "eval_episodes": eval_episodes,
             "eval_seed": EVAL_SEED + 1000 * seed,
@@ -370,27 +391,29 @@ def _discovered(env_id: str, agent: str, spec_group: Group, progress: bool) -> G
     return group
 
 
-_CHECKED: dict[tuple, list[str]] = {}
+_CHECKED: dict[tuple, tuple] = {}  # key -> (the spec, which holds the id alive; approximate labels)
 
 
-def _check_dynamics(env_id: str, group: Group) -> None:
-    """Refuse a group the dynamics contradict; warn about approximate elements (cached)."""
+def _check_dynamics(env_id: str, group: Group, spec) -> None:
+    """Refuse a group the dynamics contradict; warn about approximate elements (cached per
+    spec object and group)."""
     import warnings
 
     from torchsym.envs.verify import verify
 
-    key = (env_id, group.elements.numpy().tobytes())
+    key = (env_id, id(spec), group.elements.numpy().tobytes())
     if key not in _CHECKED:
-        report = verify(env_id, group, num_states=8, horizon=5, progress=False)
+        report = verify(env_id, group, spec=spec, num_states=8, horizon=5, progress=False)
         if report.failing:
             raise ValueError(
                 f"the dynamics of {env_id} contradict {len(report.failing)} element(s) of "
                 f"{group.name}: {', '.join(c.label for c in report.failing)}; train on "
                 f"report.confirmed_group() from torchsym.verify, or pass check_dynamics=False"
             )
-        _CHECKED[key] = [c.label for c in report.checks if c.status == "approximate"]
-    if _CHECKED[key]:
-        warnings.warn(f"{env_id}: the symmetry is only approximate for {', '.join(_CHECKED[key])} "
+        _CHECKED[key] = (spec, [c.label for c in report.checks if c.status == "approximate"])
+    approximate = _CHECKED[key][1]
+    if approximate:
+        warnings.warn(f"{env_id}: the symmetry is only approximate for {', '.join(approximate)} "
                       "(torchsym.verify shows the error growth)", UserWarning, stacklevel=3)
 
 

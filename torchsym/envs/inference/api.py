@@ -329,10 +329,10 @@ def infer_spec(
                     found[k] = exc
             if not any(isinstance(v, StateMap) and not v.is_identity for v in found.values()):
                 return _without_simulator(env_id, dim, candidates, found, env, start, seed, rtol, origin)
+        elif env_id not in registered_effectors():
+            raise ValueError(f"{env_id} has no MuJoCo model and no registered effector: register one "
+                             "(torchsym.envs.register_effector) to tie its state to a workspace")
         sim = _Sim(env, env_id)
-        if not sim.mujoco and env_id not in registered_effectors():
-            raise ValueError(f"{env_id} has no physics model and no registered effector: "
-                             "register one (torchsym.envs.register_effector) to tie its state to a workspace")
         rng = np.random.default_rng(seed)
         env.action_space.seed(seed)
         if not sim.mujoco:

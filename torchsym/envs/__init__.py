@@ -18,6 +18,7 @@ from .buffer import (
 )
 from .effectors import (
     CartPoleEffector,
+    DoublePendulumTip,
     Effector,
     FetchGripperFromReset,
     FunctionEffector,
@@ -36,6 +37,7 @@ from .verify import DynamicsReport, verify
 __all__ = [
     "CartPoleEffector",
     "Coverage",
+    "DoublePendulumTip",
     "DynamicsReport",
     "Effector",
     "EnvSymmetrySpec",

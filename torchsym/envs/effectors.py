@@ -40,6 +40,7 @@ __all__ = [
     "FunctionEffector",
     "InvertedPendulumEffector",
     "CartPoleEffector",
+    "DoublePendulumTip",
     "ReacherFingertip",
     "FetchGripperFromReset",
     "register_effector",
@@ -88,6 +89,20 @@ class InvertedPendulumEffector:
     def point(self, env, obs) -> np.ndarray:
         qpos = env.unwrapped.data.qpos
         return np.array([qpos[0], np.cos(qpos[1])], dtype=np.float64)
+
+
+class DoublePendulumTip:
+    """InvertedDoublePendulum-v5: the ``(x, z)`` of the tip of the second pole (the site
+    ``tip``); the cart slides along x and both hinges turn about y, so the tip moves in the
+    xz plane."""
+
+    dim = 2
+
+    def reset(self, env, obs) -> None:
+        pass
+
+    def point(self, env, obs) -> np.ndarray:
+        return np.array(env.unwrapped.data.site("tip").xpos[[0, 2]], dtype=np.float64)
 
 
 class CartPoleEffector:
@@ -191,5 +206,6 @@ def get_effector(env_id: str) -> Effector:
 
 register_effector("InvertedPendulum-v5", InvertedPendulumEffector())
 register_effector("CartPole-v1", CartPoleEffector())
+register_effector("InvertedDoublePendulum-v5", DoublePendulumTip())
 register_effector("Reacher-v5", ReacherFingertip())
 register_effector("FetchPush-v4", FetchGripperFromReset())

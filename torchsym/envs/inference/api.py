@@ -59,6 +59,9 @@ class ElementInference:
         one_step_error, max_error, reward_error: the simulator check's errors (NaN: not run).
         state_matrix, state_offset, action_map, obs_matrix, obs_offset: the maps
             (``action_map`` a matrix for Box actions, a permutation list for Discrete ones).
+        undetermined: observation components that never varied in the samples the map was
+            fitted on: their rows are a guess (left in place), which the simulator check only
+            tests where they vary.
     """
 
     label: str
@@ -75,6 +78,7 @@ class ElementInference:
     action_map: list | None = None
     obs_matrix: list | None = None
     obs_offset: list | None = None
+    undetermined: list = field(default_factory=list)
 
 
 @dataclass
@@ -189,6 +193,9 @@ class SpecInference:
         for e in self.kept:
             if e.pairs and e.label != "identity":
                 lines.append(f"  {e.label}: " + "; ".join(e.pairs))
+            if e.undetermined:
+                lines.append(f"  {e.label}: observation components {e.undetermined} never varied in the "
+                             "samples; their map is a guess")
         return "\n".join(lines)
 
 
@@ -342,6 +349,8 @@ def infer_spec(
                 raise ValueError(f"group {group.name} is {group.dim}-D, but {env_id}'s effector is {dim}-D")
             candidates = group if group is not None else _candidates(dim)
         states = _sample_states(env, sim, rng, max(4 * num_states, 256), 20, seed)
+        if sim.mujoco:
+            states += _at_the_limits(sim.raw.model, states, rng)
         discrete = hasattr(env.action_space, "n")
         act_size = int(env.action_space.n) if discrete else int(env.action_space.shape[0])
         obs_size = int(np.asarray(sim.set(states[0])).size)
@@ -375,6 +384,7 @@ def infer_spec(
                 res.status, res.reason = "fails", "the observation after a step is not a linear image of the original's"
                 continue
             res.obs_matrix, res.obs_offset = fit[0].tolist(), fit[1].tolist()
+            res.undetermined = fit[2]
             maps[k] = _element_fns(S, b, amap, fit[0], fit[1], discrete)
     finally:
         env.close()
@@ -491,7 +501,7 @@ def _fit_obs(sim, env, states, S, b, amap, discrete, rng, obs_size, rounds: int 
     xv, yv = _pairs(sim, env, states, S, b, amap, discrete, rng, n)
     scale = max(1.0, float(np.abs(yv).max()))
     if residual <= 1e-9 * max(1.0, float(np.abs(y).max())) and float(np.abs(yv - xv @ O.T - c).max()) <= 1e-2 * scale:
-        return O, c
+        return O, c, _constant(np.concatenate([x, xv]), np.concatenate([y, yv]))
     x, y = xv, yv
     for _ in range(rounds):
         O, c, residual = affine_fit(x, y)
@@ -499,11 +509,32 @@ def _fit_obs(sim, env, states, S, b, amap, discrete, rng, obs_size, rounds: int 
         if residual > 1e-2 * scale:
             return None
         xv, yv = _pairs(sim, env, states, S, b, amap, discrete, rng, n)
-        if float(np.abs(yv - xv @ O.T - c).max()) <= 1e-6 * scale:
-            return O, c
         x, y = np.concatenate([x, xv]), np.concatenate([y, yv])
+        if float(np.abs(yv - xv @ O.T - c).max()) <= 1e-6 * scale:
+            return O, c, _constant(x, y)
     O, c, residual = affine_fit(x, y)
-    return (O, c) if residual <= 1e-2 * max(1.0, float(np.abs(y).max())) else None
+    return (O, c, _constant(x, y)) if residual <= 1e-2 * max(1.0, float(np.abs(y).max())) else None
+
+
+def _constant(x: np.ndarray, y: np.ndarray) -> list[int]:
+    """Components constant over both sides of the samples (their map cannot be read off them)."""
+    return [int(i) for i in np.nonzero((np.ptp(x, 0) <= 1e-12) & (np.ptp(y, 0) <= 1e-12))[0]]
+
+
+def _at_the_limits(model, states, rng) -> list:
+    """Copies of some sampled states with limited joints pushed just past a limit, so that
+    what only a limit makes vary (constraint forces in the observation) varies in the fit."""
+    limited = [j for j in range(model.njnt) if model.jnt_limited[j] and model.jnt_type[j] in (2, 3)]
+    out = []
+    for s in states[: len(states) // 4] if limited else []:
+        s = np.array(s, dtype=np.float64)
+        for j in limited:
+            lo, hi = model.jnt_range[j]
+            side = rng.integers(0, 3)
+            if side < 2:
+                s[model.jnt_qposadr[j]] = (lo, hi)[side] + (0.01 if side else -0.01) * (hi - lo)
+        out.append(s)
+    return out
 
 
 def _why_fails(check, approx_atol) -> str:

@@ -45,6 +45,7 @@ nav:
       - Layout of the package: layout.md
   - How-to guides:
       - Your own environment: own-environment.md
+      - An environment without a spec: infer-spec.md
       - Environments, specs and the dynamics check: environments.md
       - From a group to a network (and escnn): networks.md
       - Command line: cli.md

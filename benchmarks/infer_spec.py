@@ -95,8 +95,13 @@ def main(argv=None) -> int:
         t = time.perf_counter()
         s = summarise(env_id, [run(env_id, seed) for seed in range(args.seeds)])
         out.append(s)
-        kept = "; ".join(f"{k['element']} {k['status']} (1-step {k['one_step']:.1e}, max {k['max']:.1e})"
-                         for k in s["kept"]) or "none"
+        by_status = collections.defaultdict(list)
+        for k in s["kept"]:
+            by_status[k["status"]].append(k)
+        kept = "; ".join(
+            (ks[0]["element"] if len(ks) == 1 else f"{len(ks)} elements") + f" {status} (1-step "
+            f"{max(k['one_step'] for k in ks):.1e}, horizon {max(k['max'] for k in ks):.1e})"
+            for status, ks in by_status.items()) or "identity only"
         dropped = "; ".join(f"{n} x {why}" for why, n in sorted(s["dropped"].items(), key=lambda kv: -kv[1]))
         builtin = "" if s["same_as_builtin"] is None else f"; built-in spec's group: {'same' if s['same_as_builtin'] else 'DIFFERENT'}"
         print(f"| {env_id} | {s['groups'][0]}{'' if s['same_group'] else ' (seeds differ: ' + ', '.join(s['groups']) + ')'}"

@@ -104,8 +104,15 @@ TASKS = {
     "InvertedPendulum-v5": Task(950.0, 10, 30_000, 1000, 10),
     "CartPole-v1": Task(475.0, 20, 40_000, 1000, 10),
     "Reacher-v5": Task(-6.0, 10, 30_000, 1000, 50),
+    # no built-in spec: the one torchsym.envs.infer_spec finds (groups/<env>.spec.json);
+    # threshold gymnasium's reward threshold for the env, 5 evaluation episodes of up to 1000 steps
+    "InvertedDoublePendulum-v5": Task(9100.0, 10, 20_000, 1000, 5),
 }
+NAMED_ONLY = ("InvertedDoublePendulum-v5",)
+"""Envs run only when named (``--envs``): the default table stays the built-in specs'."""
+DEFAULT_ENVS = tuple(e for e in TASKS if e not in NAMED_ONLY)
 QUICK = {  # a check that the whole pipeline runs: 2 seeds, short budgets (mostly censored)
+    "InvertedDoublePendulum-v5": Task(9100.0, 2, 2000, 1000, 2),
     "InvertedPendulum-v5": Task(950.0, 2, 3000, 1000, 5),
     "CartPole-v1": Task(475.0, 2, 4000, 1000, 5),
     "Reacher-v5": Task(-6.0, 2, 5000, 1000, 20),
@@ -129,6 +136,7 @@ def run_one(out: str, env_id: str, variant: str, seed: int, task: dict) -> dict:
     from torchsym import Group
 
     group = Group.load((frame_group_path if variant.startswith("canonical") else group_path)(Path(out), env_id))
+    spec = benchmark_spec(Path(out), env_id)
     agent, extra = AGENTS[variant]
     if extra.get("width") == "matched":  # the plain agent at the matched widths
         from torchsym.rl import DEFAULTS
@@ -139,10 +147,10 @@ def run_one(out: str, env_id: str, variant: str, seed: int, task: dict) -> dict:
         from torchsym.envs import get_spec
         from torchsym.models import frame_for
 
-        extra = {"frame": frame_for(get_spec(env_id), group, generic=True)}
+        extra = {"frame": frame_for(spec or get_spec(env_id), group, generic=True)}
     extra = dict(extra)
     group = extra.pop("group", group)
-    r = train(env_id, agent, steps=task["budget"], seed=seed, out=folder, group=group,
+    r = train(env_id, agent, steps=task["budget"], seed=seed, out=folder, group=group, spec=spec,
               eval_every=task["eval_every"], eval_episodes=task["eval_episodes"], progress=False, **extra)
     result = {
         "env_id": env_id, "variant": variant, "seed": seed, "task": task,
@@ -160,6 +168,23 @@ def run_one(out: str, env_id: str, variant: str, seed: int, task: dict) -> dict:
 
 def group_path(out: Path, env_id: str) -> Path:
     return out / "groups" / f"{env_id}.json"
+
+
+def benchmark_spec(out: Path, env_id: str):
+    """``None`` for an env with a registered spec; else the spec :func:`torchsym.envs.infer_spec`
+    finds (seed 0, from scratch), saved in ``groups/<env>.spec.json`` for every run to load."""
+    from torchsym.envs import SpecInference, infer_spec, registered_specs
+
+    if env_id in registered_specs():
+        return None
+    path = out / "groups" / f"{env_id}.spec.json"
+    if not path.exists():
+        result = infer_spec(env_id, seed=0, progress=False)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        result.save(path)
+        print(f"{env_id}: no built-in spec; inferred {result.group.name} from the simulator "
+              f"({path.name})", flush=True)
+    return SpecInference.load(path).spec
 
 
 def benchmark_group(out: Path, env_id: str):
@@ -188,7 +213,7 @@ def benchmark_group(out: Path, env_id: str):
         how = f"discovered ({source} buffer): {found.name}" + (
             f", discretised to {group.name}" if not found.is_finite else "")
     try:
-        report = torchsym.verify(env_id, group, progress=False)
+        report = torchsym.verify(env_id, group, spec=benchmark_spec(out, env_id), progress=False)
     except ValueError as exc:  # the spec cannot lift it (e.g. a mirror off the cart's axis)
         raise SystemExit(f"{env_id}: {how}, which the spec cannot represent: {exc}") from None
     confirmed = report.confirmed_group()
@@ -466,7 +491,8 @@ def plot_curves(path: Path, env_id: str, task: Task, per: dict) -> None:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--envs", nargs="+", default=list(TASKS), choices=list(TASKS))
+    ap.add_argument("--envs", nargs="+", default=list(DEFAULT_ENVS), choices=list(TASKS),
+                    help=f"default: {' '.join(DEFAULT_ENVS)}; {' '.join(NAMED_ONLY)} runs only when named")
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(AGENTS),
                     help=f"default: {' '.join(VARIANTS)}; the control {' '.join(CONTROLS)} runs only when named")
     ap.add_argument("--seeds", type=int, help="seeds per env (default: 10, CartPole 20)")
@@ -498,7 +524,7 @@ def main(argv=None) -> None:
         run_all(out, tasks, args.variants, args.jobs)
     # a selection other than the default table (fewer envs, other variants, more seeds, another
     # hold length) writes its own summary files, not over the full table's
-    selection = list(args.envs) == list(TASKS) and list(args.variants) == list(VARIANTS)
+    selection = list(args.envs) == list(DEFAULT_ENVS) and list(args.variants) == list(VARIANTS)
     suffix = "" if selection and args.seeds is None else "_" + "_".join(
         ["+".join(args.envs), "+".join(args.variants)] + ([f"{args.seeds}seeds"] if args.seeds else []))
     suffix += f"_hold{args.hold}" if args.hold != HOLD else ""

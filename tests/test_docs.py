@@ -92,15 +92,34 @@ for code in blocks:
     with contextlib.redirect_stdout(out):
         exec(compile(code, sys.argv[1], "exec"), ns)
     printed.append(out.getvalue())
-facts = {
-    "report": [ns["report"].group.name, ns["report"].conclusive],
-    "verify": [ns["check"].passed, ns["group"].name],
-    "small": [ns["small"].group.name, ns["small"].conclusive],
-    "d8": [ns["bad"].passed, ns["bad"].confirmed_group().name],
-    "returns": [len(ns["result"].eval_returns), ns["result"].config["agent"]],
-}
+facts = {name: eval(expr, ns) for name, expr in json.loads(sys.argv[3]).items()}
 json.dump({"printed": printed, "facts": facts}, open(sys.argv[2], "w"))
 """
+# per guide: the values its text relies on, as expressions over the guide's namespace
+_FACTS = {
+    "own-environment.md": {
+        "report": '[report.group.name, report.conclusive]',
+        "verify": '[check.passed, group.name]',
+        "small": '[small.group.name, small.conclusive]',
+        "d8": '[bad.passed, bad.confirmed_group().name]',
+        "returns": '[len(result.eval_returns), result.config["agent"]]',
+    },
+    "infer-spec.md": {
+        "report": '[report.group.name, report.conclusive]',
+        "inferred": '[inferred.group.name, [e.status for e in inferred.kept]]',
+        "verify": '[check.passed, check.confirmed_group().name]',
+        "swimmer": '[swimmer.group.name, all("forward" in e.reason for e in swimmer.elements if e.label.startswith("rotation"))]',
+        "cheetah": 'cheetah.group.name',
+        "returns": '[len(result.eval_returns), result.config["spec"]]',
+    },
+}
+_EXPECTED = {
+    "own-environment.md": {"report": ["D4", True], "verify": [True, "D4"], "small": ["D4", False],
+                           "d8": [False, "D4"], "returns": [5, "equivariant"]},
+    "infer-spec.md": {"report": ["D1", True], "inferred": ["D1", ["exact", "approximate"]],
+                      "verify": [True, "D1"], "swimmer": ["D1", True], "cheetah": "C1",
+                      "returns": [3, "registered"]},
+}
 
 
 def _guide_outputs(text: str) -> list[tuple[int, str]]:
@@ -128,24 +147,25 @@ def _output_pattern(expected: str) -> str:
 
 
 @pytest.mark.slow
-def test_the_own_environment_guide_runs_and_prints_what_it_shows(tmp_path):
-    """docs/own-environment.md: its Python blocks run in order in a fresh process (the
-    environment, effector, discovery, spec, dynamics check, training and the failure cases), and
-    each ```text block after a Python block is what that block prints."""
-    guide = ROOT / "docs" / "own-environment.md"
+@pytest.mark.parametrize("page", sorted(_FACTS))
+def test_the_how_to_guides_run_and_print_what_they_show(tmp_path, page):
+    """docs/own-environment.md (the environment, effector, discovery, spec, dynamics check,
+    training and the failure cases) and docs/infer-spec.md (discovery, an inferred spec, its
+    check, training, and the cases without one): the Python blocks run in order in a fresh
+    process, and each ```text block after a Python block is what that block prints."""
+    guide = ROOT / "docs" / page
     result = tmp_path / "guide.json"
-    proc = subprocess.run([sys.executable, "-c", _GUIDE_RUNNER, str(guide), str(result)],
+    proc = subprocess.run([sys.executable, "-c", _GUIDE_RUNNER, str(guide), str(result), json.dumps(_FACTS[page])],
                           cwd=tmp_path, capture_output=True, text=True, timeout=600, check=False,
                           env={**os.environ, "MPLBACKEND": "Agg",
                                "TORCHSYM_CACHE": str(tmp_path / "cache")})
     assert proc.returncode == 0, proc.stdout + proc.stderr
     run = json.loads(result.read_text())
-    assert run["facts"] == {"report": ["D4", True], "verify": [True, "D4"], "small": ["D4", False],
-                            "d8": [False, "D4"], "returns": [5, "equivariant"]}
+    assert run["facts"] == _EXPECTED[page]
     shown = _guide_outputs(guide.read_text())
-    assert len(shown) >= 8
+    assert len(shown) >= 6
     for index, expected in shown:
         printed = "".join(line.rstrip() + "\n" for line in run["printed"][index].splitlines())
         assert re.fullmatch(_output_pattern(expected), printed), (
-            f"docs/own-environment.md: python block {index + 1} no longer prints what the text "
+            f"docs/{page}: python block {index + 1} no longer prints what the text "
             f"block after it shows; it prints:\n{printed}")

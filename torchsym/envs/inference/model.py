@@ -226,29 +226,30 @@ class _Tree:
             return False
         return m.geom_type[g] == _SPHERE or self.close(np.abs(r1), np.abs(r2), self.rtol)
 
-    def joint_sign(self, j: int, j2: int, h: np.ndarray) -> float | None:
-        """The sign ``s`` with ``q_j2 = s q_j`` when joint ``j`` under ``h`` is joint ``j2``."""
+    def joint_sign(self, j: int, j2: int, h: np.ndarray) -> float | str:
+        """The sign ``s`` with ``q_j2 = s q_j`` when joint ``j`` under ``h`` is joint ``j2``, or
+        why it is not: ``"place"`` (type, anchor or axis differ), else the property that differs."""
         m = self.m
         t = int(m.jnt_type[j])
         if t != m.jnt_type[j2] or t not in (_SLIDE, _HINGE):
-            return None
+            return "place"
         if not self.close(h @ m.jnt_pos[j], m.jnt_pos[j2], self.tol):
-            return None
+            return "place"
         a, a2 = h @ m.jnt_axis[j], m.jnt_axis[j2]
         sigma = 1.0 if a @ a2 > 0 else -1.0
         if not self.close(a, sigma * a2, self.rtol):
-            return None
+            return "place"
         s = sigma * (np.sign(np.linalg.det(h)) if t == _HINGE else 1.0)
         if bool(m.jnt_limited[j]) != bool(m.jnt_limited[j2]):
-            return None
+            return "one is limited, the other not"
         if m.jnt_limited[j] and not self.close(np.sort(s * m.jnt_range[j]), m.jnt_range[j2], self.rtol * max(1.0, np.abs(m.jnt_range[j2]).max())):
-            return None
+            return f"range {np.round(m.jnt_range[j], 4).tolist()} vs {np.round(m.jnt_range[j2], 4).tolist()}"
         d, d2 = int(m.jnt_dofadr[j]), int(m.jnt_dofadr[j2])
-        for arr in (m.dof_damping, m.dof_armature, m.dof_frictionloss):
+        for what, arr in (("damping", m.dof_damping), ("armature", m.dof_armature), ("friction loss", m.dof_frictionloss)):
             if not self.close(arr[d], arr[d2], self.rtol * max(abs(arr[d]), abs(arr[d2]), 1e-12)):
-                return None
+                return f"{what} {arr[d]:.4g} vs {arr[d2]:.4g}"
         if not self.close(m.jnt_stiffness[j], m.jnt_stiffness[j2], self.rtol * max(abs(m.jnt_stiffness[j]), 1e-12)):
-            return None
+            return f"stiffness {m.jnt_stiffness[j]:.4g} vs {m.jnt_stiffness[j2]:.4g}"
         return s
 
     def subtree(self, b: int, b2: int, h: np.ndarray, out: dict) -> str | None:
@@ -259,9 +260,12 @@ class _Tree:
             return f"body {self.name('body', b)!r} -> {self.name('body', b2)!r}: {why}"
         left = list(self.joints[b2])
         for j in self.joints[b]:
-            hit = next(((j2, s) for j2 in left if (s := self.joint_sign(j, j2, h)) is not None), None)
+            signs = {j2: self.joint_sign(j, j2, h) for j2 in left}
+            hit = next(((j2, s) for j2, s in signs.items() if not isinstance(s, str)), None)
             if hit is None:
-                return f"joint {self.name('joint', j)!r} has no image on {self.name('body', b2)!r}"
+                near = next(((j2, s) for j2, s in signs.items() if s != "place"), None)
+                detail = f" ({self.name('joint', near[0])!r} sits in its place but differs: {near[1]})" if near else ""
+                return f"joint {self.name('joint', j)!r} has no image on {self.name('body', b2)!r}{detail}"
             out[j] = hit
             left.remove(hit[0])
         if left:

@@ -339,7 +339,17 @@ def infer_spec(
         elif env_id not in registered_effectors():
             raise ValueError(f"{env_id} has no MuJoCo model and no registered effector: register one "
                              "(torchsym.envs.register_effector) to tie its state to a workspace")
-        sim = _Sim(env, env_id)
+        try:
+            sim = _Sim(env, env_id)
+        except ValueError as exc:
+            mapped = [element_label(candidates.elements[k]) for k, v in found.items()
+                      if isinstance(v, StateMap) and not v.is_identity] if model is not None else []
+            raise ValueError(f"{env_id}: the model has state maps for {', '.join(mapped)}, but the "
+                             f"simulator check cannot run: {exc}" if mapped else str(exc)) from None
+        if model is not None and hasattr(env.observation_space, "spaces"):
+            raise ValueError(f"{env_id} has a Dict observation ({sorted(env.observation_space.spaces)}): "
+                             "inferring its map needs a flat one (gymnasium.wrappers.FlattenObservation "
+                             "in a registered id)")
         rng = np.random.default_rng(seed)
         env.action_space.seed(seed)
         if not sim.mujoco:

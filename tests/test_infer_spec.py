@@ -177,3 +177,85 @@ def test_a_planar_group_needs_a_planar_model():
 def test_an_array_env_without_an_effector_is_refused():
     with pytest.raises(ValueError, match="effector"):
         infer_spec("MountainCar-v0", progress=False)
+
+
+# ----------------------------------------------------------------------------- a model of our own
+
+_ARM_XML = """
+<mujoco>
+  <option timestep="0.01"/>
+  <worldbody>
+    <body name="base" pos="{cx} {cy} 0" quat="{qw} 0 0 {qz}">
+      <joint name="shoulder" type="hinge" axis="0 0 1" damping="0.1"/>
+      <geom type="capsule" fromto="0 0 0 0.2 0 0" size="0.02" mass="1"/>
+      <body name="forearm" pos="0.2 0 0">
+        <joint name="elbow" type="hinge" axis="0 0 1" range="-2.5 2.5" limited="true" damping="0.1"/>
+        <geom type="capsule" fromto="0 0 0 0.15 0 0" size="0.02" mass="0.5"/>
+        <site name="tip" pos="0.15 0 0"/>
+      </body>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor joint="shoulder" gear="2" ctrlrange="-1 1" ctrllimited="true"/>
+    <motor joint="elbow" gear="1" ctrlrange="-1 1" ctrllimited="true"/>
+  </actuator>
+</mujoco>
+"""
+
+
+def _offset_arm_class():
+    import gymnasium as gym
+    from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
+
+    class OffsetArm(MujocoEnv):
+        """A planar arm whose base sits at ``centre``, its frame turned; the observation has the
+        tip's world xy, the reward minus its squared distance from the base."""
+
+        metadata = {"render_modes": ["human", "rgb_array", "depth_array", "rgbd_tuple"], "render_fps": 50}
+
+        def __init__(self, path, centre, **kwargs):
+            self.centre = np.asarray(centre, dtype=np.float64)
+            space = gym.spaces.Box(-np.inf, np.inf, (8,), np.float64)
+            MujocoEnv.__init__(self, path, 2, observation_space=space, **kwargs)
+
+        def step(self, action):
+            self.do_simulation(action, self.frame_skip)
+            tip = self.data.site("tip").xpos[:2]
+            reward = -float(np.sum((tip - self.centre[:2]) ** 2)) - 0.01 * float(np.sum(np.square(action)))
+            return self._get_obs(), reward, False, False, {}
+
+        def _get_obs(self):
+            q, v = self.data.qpos, self.data.qvel
+            return np.concatenate([np.cos(q), np.sin(q), v, self.data.site("tip").xpos[:2]])
+
+        def reset_model(self):
+            q = self.init_qpos + self.np_random.uniform(-1, 1, self.model.nq)
+            v = self.init_qvel + self.np_random.uniform(-0.1, 0.1, self.model.nv)
+            self.set_state(q, v)
+            return self._get_obs()
+
+    return OffsetArm
+
+
+def test_a_model_of_our_own_off_the_origin_and_turned(tmp_path):
+    """A planar arm at a random base point, its frame turned by a random angle: about its base
+    every element of D8 is exact, the observation's origin is the base in the tip's components;
+    about the world origin nothing is."""
+    import gymnasium as gym
+
+    rng = np.random.default_rng()
+    centre, turn = rng.uniform(-1, 1, 2), float(rng.uniform(0, np.pi))
+    path = tmp_path / "arm.xml"
+    path.write_text(_ARM_XML.format(cx=centre[0], cy=centre[1], qw=np.cos(turn / 2), qz=np.sin(turn / 2)))
+    env_id = f"OffsetArm{rng.integers(10**9)}-v0"
+    arm = _offset_arm_class()
+    gym.register(env_id, entry_point=lambda **kw: arm(str(path), [*centre, 0.0], **kw), max_episode_steps=50)
+    try:
+        about_base = infer_spec(env_id, origin=[*centre, 0.0], seed=int(rng.integers(1000)), progress=False)
+        assert about_base.group == Group.o2().discretize(8), (centre, turn, str(about_base))
+        assert {e.status for e in about_base.kept} == {"exact"}
+        assert np.allclose(about_base.obs_origin[6:], centre, atol=1e-9)
+        assert verify(env_id, about_base.group, spec=about_base.spec, progress=False).passed
+        assert infer_spec(env_id, progress=False).group.order == 1
+    finally:
+        gym.registry.pop(env_id, None)

@@ -10,7 +10,7 @@ PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-EXTRAS := dev,plot,envs,docs
+EXTRAS := dev,plot,envs,docs,ray
 ESCNN_PY3NJ ?= $(if $(shell command -v gfortran 2>/dev/null),yes,no)
 # escnn's own dependencies but py3nj (escnn 1.0.11's metadata; versions from constraints.txt)
 ESCNN_DEPS := lie_learn pymanopt autograd joblib scipy

@@ -42,7 +42,8 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
              threshold: float | None = None, num_tests: int | None = None,
              angle_increment: float = ANGLE_INCREMENT, seed: int = 0, device=None, buffer_size: int | None = None,
              source: str = "explore", progress: bool = True, split: str | None = None,
-             centre=_DEFAULT, online: bool = False):
+             centre=_DEFAULT, online: bool = False, backend: str = "local", num_workers: int = 2,
+             address: str | None = None):
     """Find the rotations and reflections (about the buffer's centre) that map a point buffer into itself.
 
     Args:
@@ -72,6 +73,9 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
             (joint configurations sampled within their limits, end effector by batched forward
             kinematics from the env's MJCF: a noise-free buffer of the reachable workspace).
         progress: with an env id, show a progress bar while collecting.
+        backend, num_workers, address: with an env id explored (``source="explore"``):
+            ``backend="ray"`` collects the buffer with ``num_workers`` Ray actors, on a local
+            runtime or the cluster at ``address`` (:func:`torchsym.envs.collect`).
         split: how the calibrated mode splits the buffer into reference and held-out halves:
             ``"random"`` (points drawn independently) or ``"blocks"`` (64 contiguous blocks of
             rows, half of them to each side: for a buffer in trajectory order, whose
@@ -121,6 +125,11 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
         raise ValueError("split applies to method='calibrated' (the paper's test has no held-out half)")
     if not isinstance(online, bool):
         raise TypeError(f"online must be True or False, got {online!r}")
+    if backend not in ("local", "ray"):
+        raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
+    if backend == "ray" and not (isinstance(points, str) and source == "explore" and not online):
+        raise ValueError("backend='ray' explores an env id in parallel: it needs an env id, "
+                         "source='explore' and online=False")
     if online:
         return _online(points, method, epsilon, threshold, num_tests, source, seed, device, buffer_size, progress,
                        split, centre)
@@ -128,7 +137,7 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
         split = "blocks" if isinstance(points, str) and source == "explore" else "random"
     dev = resolve_device(device, points.device if isinstance(points, torch.Tensor) else None)
     if isinstance(points, str):
-        points = _collect(points, buffer_size, source, seed, progress)
+        points = _collect(points, buffer_size, source, seed, progress, backend, num_workers, address)
     elif buffer_size is not None:
         raise ValueError("buffer_size applies to an env id, not to a given point buffer")
     pts = as_points(points, device=dev)
@@ -188,7 +197,8 @@ def _paper(pts, epsilon, threshold, num_tests, inc, gen, seed, centre) -> Symmet
     return report
 
 
-def _collect(env_id: str, buffer_size, source: str, seed: int, progress: bool):
+def _collect(env_id: str, buffer_size, source: str, seed: int, progress: bool, backend: str = "local",
+             num_workers: int = 2, address: str | None = None):
     buffer_size = check_int(buffer_size, "buffer_size", minimum=4)
     try:
         from ..envs import collect, sample_kinematics
@@ -197,4 +207,7 @@ def _collect(env_id: str, buffer_size, source: str, seed: int, progress: bool):
     n = 1000 if buffer_size is None else buffer_size
     if source == "kinematics":
         return sample_kinematics(env_id, n, seed=seed)
+    if backend == "ray":
+        return collect(env_id, n, seed=seed, progress=progress, backend="ray", num_workers=num_workers,
+                       address=address)
     return collect(env_id, n, seed=seed, progress=progress)

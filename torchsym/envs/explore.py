@@ -92,6 +92,14 @@ class ExplorationActor:
         self.steps = steps
         self.rng = np.random.default_rng(seed)
         self.cursor = 0
+        self.offset, self.stride = 0, 1
+
+    def share(self, worker: int, workers: int) -> None:
+        """Take only the combinations ``worker, worker + workers, ...`` after resets: one of
+        ``workers`` actors that together sweep the grid (the Ray backend's workers)."""
+        if not (isinstance(workers, int) and workers >= 1 and isinstance(worker, int) and 0 <= worker < workers):
+            raise ValueError(f"worker must be in [0, workers), got worker={worker!r}, workers={workers!r}")
+        self.offset, self.stride = worker, workers
 
     @property
     def num_combinations(self) -> int:
@@ -99,7 +107,7 @@ class ExplorationActor:
 
     def reset_action(self) -> np.ndarray:
         """The next combination in nested-loop order (cycling), for the step after a reset."""
-        a = self.grid[self.cursor % self.num_combinations]
+        a = self.grid[(self.offset + self.stride * self.cursor) % self.num_combinations]
         self.cursor += 1
         return a.reshape(self.shape).copy()
 
@@ -185,7 +193,8 @@ def _check_args(env_id, buffer_size, steps, seed, num_envs, max_steps, oversampl
 
 def collect(env_id: str, buffer_size: int, *, steps: int = 5, seed: int = 0, num_envs: int = 1,
             progress: bool = True, max_steps: int | None = None, oversample: float | None = None,
-            effector=None, env_kwargs: dict | None = None) -> torch.Tensor:
+            effector=None, env_kwargs: dict | None = None, backend: str = "local",
+            num_workers: int = 2, address: str | None = None) -> torch.Tensor:
     """Run the exploration actor on ``env_id`` and return a buffer of end-effector points.
 
     The actor (:class:`ExplorationActor`) records the effector point at the reset and after
@@ -216,6 +225,13 @@ def collect(env_id: str, buffer_size: int, *, steps: int = 5, seed: int = 0, num
             :func:`~torchsym.envs.register_effector`).
         env_kwargs: passed to ``gymnasium.make``, over the env's defaults in
             :data:`EXPLORATION_DEFAULTS` (FetchPush-v4: ``max_episode_steps=200``).
+        backend: ``"local"`` (this process, or ``num_envs`` worker processes) or ``"ray"``:
+            ``num_workers`` Ray actors, each with its own env and its share of the grid
+            (:mod:`torchsym.envs.ray_backend`; ``pip install 'torchsym[ray]'``). The buffer
+            depends on ``num_workers``, not on timing.
+        num_workers: Ray actors (``backend="ray"``).
+        address: a Ray cluster to join (``backend="ray"``); ``None`` starts a local runtime
+            unless one is running.
 
     Returns:
         ``(N, d)`` float64 tensor, ``N = buffer_size`` unless ``max_steps`` cut the run short.
@@ -228,10 +244,24 @@ def collect(env_id: str, buffer_size: int, *, steps: int = 5, seed: int = 0, num
     if oversample is None:
         oversample = defaults.get("oversample", OVERSAMPLE)
     _check_args(env_id, buffer_size, steps, seed, num_envs, max_steps, oversample)
+    if backend not in ("local", "ray"):
+        raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
+    if backend == "ray":
+        if isinstance(num_workers, bool) or not isinstance(num_workers, int) or num_workers < 1:
+            raise ValueError(f"num_workers must be an int >= 1, got {num_workers!r}")
+        if num_envs != 1:
+            raise ValueError(f"num_envs={num_envs} is for backend='local'; with Ray give num_workers")
+        if address is not None and not isinstance(address, str):
+            raise TypeError(f"address must be a str such as 'ray://host:10001' or None, got {address!r}")
     eff = get_effector(env_id) if effector is None else copy.deepcopy(_as_effector(effector))
     raw_target = int(math.ceil(oversample * buffer_size))
     env_kwargs = {**defaults.get("env_kwargs", {}), **(env_kwargs or {})}
-    if num_envs == 1:
+    if backend == "ray":
+        from .ray_backend import collect_ray
+
+        raw, ran = collect_ray(env_id, eff, raw_target, steps, seed, num_workers, progress, max_steps,
+                               env_kwargs, address)
+    elif num_envs == 1:
         raw, ran = _collect_single(env_id, eff, raw_target, steps, seed, progress, max_steps,
                                    env_kwargs)
     else:

@@ -269,6 +269,16 @@ def _train(args) -> int:
     return 0
 
 
+def _simulator_options(p, files: str) -> None:
+    """The options of the commands that check maps on the simulator (verify, infer-spec)."""
+    p.add_argument("--states", type=int, default=32, help="sampled start states of the check (default 32)")
+    p.add_argument("--horizon", type=int, default=10, help="steps per rollout (default 10)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument("--out", default=None, help=f"folder to write {files} into")
+    p.add_argument("--force", action="store_true", help="allow writing into a non-empty --out folder")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .datasets import DEMOS
     from .discovery.calibration import SPLITS
@@ -323,12 +333,7 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--discretize", type=int, default=8,
                    help="a continuous group is replaced by this many rotations (and mirrors), "
                         "default 8 (the canonical agent keeps it continuous)")
-    v.add_argument("--states", type=int, default=32, help="sampled start states (default 32)")
-    v.add_argument("--horizon", type=int, default=10, help="steps per rollout (default 10)")
-    v.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    v.add_argument("--quiet", action="store_true", help="no progress bars")
-    v.add_argument("--out", default=None, help="folder to write verify.json and verify.png into")
-    v.add_argument("--force", action="store_true", help="allow writing into a non-empty --out folder")
+    _simulator_options(v, "verify.json and verify.png")
     v.set_defaults(func=_verify)
 
     i = sub.add_parser("infer-spec", help="infer how the workspace symmetries act on an env's state, observation "
@@ -345,12 +350,7 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("--discretize", type=int, default=8,
                    help="a continuous --group is replaced by this many rotations (and mirrors), default 8")
     i.add_argument("--origin", default=None, metavar="X,Y,Z", help="the world point the symmetries fix (default 0)")
-    i.add_argument("--states", type=int, default=32, help="start states of the simulator check (default 32)")
-    i.add_argument("--horizon", type=int, default=10, help="steps per check rollout (default 10)")
-    i.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    i.add_argument("--quiet", action="store_true", help="no progress bars")
-    i.add_argument("--out", default=None, help="folder to write spec.json into")
-    i.add_argument("--force", action="store_true", help="allow writing into a non-empty --out folder")
+    _simulator_options(i, "spec.json")
     i.set_defaults(func=_infer_spec)
 
     t = sub.add_parser("train", help="train SAC (Box actions) or DQN (CartPole) with or without the symmetry",

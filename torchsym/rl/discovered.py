@@ -18,7 +18,7 @@ from pathlib import Path
 
 from torchsym.groups.group import Group
 
-__all__ = ["DISCOVERY_SEED", "cache_dir", "compare_groups", "discovered_group"]
+__all__ = ["DISCOVERY_SEED", "cache_dir", "cached", "compare_groups", "discovered_group"]
 
 DISCOVERY_SEED = 0
 BUFFER_SIZE = 1000  # discover(env_id)'s default buffer
@@ -33,29 +33,39 @@ def cache_dir() -> Path:
     return (Path(xdg) if xdg else Path.home() / ".cache") / "torchsym"
 
 
+def cached(kind: str, env_id: str, settings: dict, load, make, save):
+    """``(value, from_cache)``: ``load(path)`` of the file in :func:`cache_dir` keyed by
+    ``kind``, ``env_id``, ``settings`` and the torchsym version, else ``make()`` stored with
+    ``save(value, path)`` (a corrupt file is made again; an unwritable cache only warns)."""
+    from torchsym import __version__
+
+    key = hashlib.sha256(json.dumps({**settings, "env_id": env_id, "torchsym": __version__},
+                                    sort_keys=True).encode()).hexdigest()[:16]
+    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in env_id)
+    path = cache_dir() / f"{kind}-{safe}-{key}.json"
+    if path.is_file():
+        try:
+            return load(path), True
+        except ValueError:
+            warnings.warn(f"ignoring a corrupt cached {kind} file {path}; computing it again", stacklevel=3)
+    value = make()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        save(value, path)
+    except OSError as exc:  # a read-only home still trains; it only recomputes every time
+        warnings.warn(f"cannot cache the {kind} result in {path.parent}: {exc.strerror}", stacklevel=3)
+    return value, False
+
+
 def discovered_group(env_id: str, *, buffer_size: int = BUFFER_SIZE, seed: int = DISCOVERY_SEED,
                      progress: bool = True) -> tuple[Group, bool]:
     """``(group, from_cache)``: the group ``discover(env_id)`` finds with these settings."""
-    from torchsym import __version__
     from torchsym.discovery import discover
 
-    settings = {"env_id": env_id, "buffer_size": buffer_size, "seed": seed, "method": "calibrated",
-                "source": "explore", "torchsym": __version__}
-    key = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
-    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in env_id)
-    path = cache_dir() / f"discover-{safe}-{key}.json"
-    if path.is_file():
-        try:
-            return Group.load(path), True
-        except ValueError:
-            warnings.warn(f"ignoring a corrupt cached group {path}; discovering again", stacklevel=2)
-    report = discover(env_id, buffer_size=buffer_size, seed=seed, progress=progress)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        report.group.save(path)
-    except OSError as exc:  # a read-only home still trains; it only discovers every time
-        warnings.warn(f"cannot cache the discovered group in {path.parent}: {exc.strerror}", stacklevel=2)
-    return report.group, False
+    settings = {"buffer_size": buffer_size, "seed": seed, "method": "calibrated", "source": "explore"}
+    return cached("discover", env_id, settings, Group.load,
+                  lambda: discover(env_id, buffer_size=buffer_size, seed=seed, progress=progress).group,
+                  lambda group, path: group.save(path))
 
 
 def compare_groups(found: Group, spec_group: Group) -> str | None:

@@ -9,11 +9,7 @@ version; a later call with the same key loads it. Inference is seeded on its own
 
 from __future__ import annotations
 
-import hashlib
-import json
-import warnings
-
-from torchsym.rl.discovered import cache_dir
+from torchsym.rl.discovered import cached
 
 __all__ = ["INFER_SEED", "inferred_spec"]
 
@@ -22,22 +18,8 @@ INFER_SEED = 0
 
 def inferred_spec(env_id: str, *, seed: int = INFER_SEED, progress: bool = True):
     """``(inference, from_cache)``: the :class:`~torchsym.envs.SpecInference` of ``env_id``."""
-    from torchsym import __version__
     from torchsym.envs.inference import SpecInference, infer_spec
 
-    settings = {"env_id": env_id, "seed": seed, "torchsym": __version__}
-    key = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
-    safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in env_id)
-    path = cache_dir() / f"infer-{safe}-{key}.json"
-    if path.is_file():
-        try:
-            return SpecInference.load(path), True
-        except ValueError:
-            warnings.warn(f"ignoring a corrupt cached spec {path}; inferring again", stacklevel=2)
-    result = infer_spec(env_id, seed=seed, progress=progress)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        result.save(path)
-    except OSError as exc:  # a read-only home still trains; it only infers every time
-        warnings.warn(f"cannot cache the inferred spec in {path.parent}: {exc.strerror}", stacklevel=2)
-    return result, False
+    return cached("infer", env_id, {"seed": seed}, SpecInference.load,
+                  lambda: infer_spec(env_id, seed=seed, progress=progress),
+                  lambda result, path: result.save(path))

@@ -28,7 +28,8 @@ from .effectors import (
     register_effector,
     registered_effectors,
 )
-from .explore import ExplorationActor, collect, make_env, wrap_effector
+from .actor import ExplorationActor, make_env, wrap_effector
+from .explore import collect
 from .inference import SpecInference, infer_spec
 from .kinematics import sample_kinematics
 from .specs import EnvSymmetrySpec, get_spec, register_spec, registered_specs

@@ -58,7 +58,7 @@ class _Explorer:
     """One worker: an env, the effector, and the exploration actor restricted to its share."""
 
     def __init__(self, env_id, effector, steps, seed, worker, workers, env_kwargs):
-        from .explore import ExplorationActor, make_env, wrap_effector
+        from .actor import ExplorationActor, make_env, wrap_effector
 
         self.env = wrap_effector(make_env(env_id, **env_kwargs), copy.deepcopy(effector))
         own = np.random.SeedSequence(seed).spawn(workers)[worker]
@@ -90,7 +90,7 @@ class _Explorer:
 def collect_ray(env_id, effector, target, steps, seed, num_workers, progress, max_steps, env_kwargs,
                 address=None):
     """``(raw points, env steps)`` gathered by ``num_workers`` Ray actors (see the module)."""
-    from .explore import _bar, make_env, ExplorationActor
+    from .actor import ExplorationActor, make_env, progress_points
 
     probe = make_env(env_id, **env_kwargs)  # a clear error here, before any worker starts
     try:
@@ -120,7 +120,7 @@ def collect_ray(env_id, effector, target, steps, seed, num_workers, progress, ma
         inflight[workers[w].run.remote(want, step_quota)] = w
 
     try:
-        with _bar(num_workers * quota, progress, env_id) as bar:
+        with progress_points(num_workers * quota, progress, env_id) as bar:
             for w in range(num_workers):
                 submit(w)
             while inflight:

@@ -317,7 +317,7 @@ def check_maps(env_id: str, elements, maps, *, num_states: int = 32, horizon: in
     Each :class:`ElementCheck` also names, in ``reward_terms``, the ``reward_*`` entries of the
     env's ``info`` that the element changes (why a symmetry of the dynamics is not one of the
     task: Swimmer's forward reward under a turn)."""
-    from .explore import make_env
+    from .actor import make_env
 
     env = make_env(env_id)
     try:

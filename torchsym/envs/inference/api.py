@@ -317,7 +317,7 @@ def infer_spec(
     seed = int(seed)
     start = time.perf_counter()
     from ..effectors import get_effector, registered_effectors
-    from ..explore import make_env
+    from ..actor import make_env
 
     env = make_env(env_id)
     try:

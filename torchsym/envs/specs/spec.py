@@ -243,7 +243,7 @@ class EnvSymmetrySpec:
         if self.origin is None:
             return np.zeros(self.dim)
         if env is None:
-            from torchsym.envs.explore import make_env
+            from torchsym.envs.actor import make_env
 
             env = make_env(self.env_id)
             try:

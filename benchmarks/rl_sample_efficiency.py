@@ -1,7 +1,8 @@
 """Sample efficiency of equivariant and augmenting agents against the plain agent.
 
     .venv/bin/python benchmarks/rl_sample_efficiency.py [--quick] [--envs ...] [--seeds N]
-        [--variants ...] [--jobs 2] [--out DIR] [--summarise] [--hold K]
+        [--variants ...] [--jobs 2] [--backend local|ray] [--address ADDR] [--out DIR]
+        [--summarise] [--hold K]
 
 Per environment (SAC on InvertedPendulum-v5 and Reacher-v5, Double DQN on CartPole-v1), each
 variant (plain, equivariant, augment; the same hyper-parameters, ``torchsym.rl.DEFAULTS``, tuned
@@ -267,7 +268,8 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt(f"signal {signum}")
 
 
-def run_all(out: Path, tasks: dict[str, Task], variants, jobs: int) -> None:
+def run_all(out: Path, tasks: dict[str, Task], variants, jobs: int, backend: str = "local",
+            address: str | None = None) -> None:
     todo = [
         (env_id, variant, seed)
         for seed in range(max(t.seeds for t in tasks.values()))
@@ -289,6 +291,8 @@ def run_all(out: Path, tasks: dict[str, Task], variants, jobs: int) -> None:
               f"(elapsed {time.perf_counter() - t0:.0f} s)", flush=True)
 
     args = [(str(out), e, v, s, asdict(tasks[e])) for e, v, s in todo]
+    if backend == "ray":
+        return _run_on_ray(args, report, jobs, address)
     if jobs == 1:
         for i, a in enumerate(args, 1):
             report(i, run_one(*a))
@@ -307,6 +311,29 @@ def run_all(out: Path, tasks: dict[str, Task], variants, jobs: int) -> None:
         pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown()
+
+
+def _run_on_ray(args, report, jobs: int, address: str | None) -> None:
+    """Each run a Ray task with one CPU: on a local runtime of ``jobs`` CPUs, or on the cluster
+    at ``address`` (as many at once as it has CPUs). A task whose worker dies is retried
+    (``max_retries``); ``run_one`` starts a run without its ``result.json`` from scratch."""
+    from torchsym.envs.ray_backend import ray_runtime
+
+    ray = ray_runtime(address, num_cpus=None if address else jobs)
+    if __name__ != "__main__":  # loaded as a module (the tests): its workers cannot import it by name
+        from ray import cloudpickle
+
+        cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    task = ray.remote(num_cpus=1, max_retries=2)(run_one)
+    pending = [task.remote(*a) for a in args]
+    try:
+        for i in range(1, len(pending) + 1):
+            done, pending = ray.wait(pending, num_returns=1)
+            report(i, ray.get(done[0]))
+    except BaseException:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        raise
 
 
 # ----------------------------------------------------------------------------- summary
@@ -497,7 +524,11 @@ def main(argv=None) -> None:
                     help=f"default: {' '.join(VARIANTS)}; the control {' '.join(CONTROLS)} runs only when named")
     ap.add_argument("--seeds", type=int, help="seeds per env (default: 10, CartPole 20)")
     ap.add_argument("--quick", action="store_true", help="2 seeds, short budgets: a few minutes")
-    ap.add_argument("--jobs", type=int, default=2, help="processes running runs (default 2)")
+    ap.add_argument("--jobs", type=int, default=2, help="processes running runs (default 2; with "
+                    "--backend ray the CPUs of the local runtime)")
+    ap.add_argument("--backend", choices=("local", "ray"), default="local",
+                    help="local: a process pool; ray: each run a Ray task (pip install 'torchsym[ray]')")
+    ap.add_argument("--address", default=None, help="with --backend ray: the cluster to join (default: a local runtime)")
     ap.add_argument("--out", type=Path, help="output folder (default benchmarks/results/rl_sample_efficiency)")
     ap.add_argument("--summarise", action="store_true", help="only summarise finished runs")
     ap.add_argument("--hold", type=int, default=HOLD, metavar="K",
@@ -521,7 +552,7 @@ def main(argv=None) -> None:
             benchmark_group(out, env_id)
             if any(v.startswith("canonical") for v in args.variants):
                 frame_group(out, env_id)
-        run_all(out, tasks, args.variants, args.jobs)
+        run_all(out, tasks, args.variants, args.jobs, args.backend, args.address)
     # a selection other than the default table (fewer envs, other variants, more seeds, another
     # hold length) writes its own summary files, not over the full table's
     selection = list(args.envs) == list(DEFAULT_ENVS) and list(args.variants) == list(VARIANTS)

@@ -238,12 +238,11 @@ def test_import_registers_a_users_environment_before_the_command(tmp_path):
     module.write_text(
         "import numpy as np\n"
         "from torchsym.envs import register_effector\n"
-        "register_effector('InvertedDoublePendulum-v5',\n"
-        "                  lambda env, obs: np.array([env.unwrapped.data.qpos[0], np.cos(env.unwrapped.data.qpos[1])]))\n"
+        "register_effector('Swimmer-v5', lambda env, obs: np.array(env.unwrapped.data.qpos[:2]))\n"
     )
-    cmd = [sys.executable, "-m", "torchsym", "discover", "InvertedDoublePendulum-v5", "--buffer-size", "120", "--quiet"]
+    cmd = [sys.executable, "-m", "torchsym", "discover", "Swimmer-v5", "--buffer-size", "120", "--quiet"]
     without = subprocess.run(cmd, capture_output=True, text=True, timeout=600, check=False)
-    assert without.returncode == 2 and "InvertedDoublePendulum-v5" in without.stderr
+    assert without.returncode == 2 and "Swimmer-v5" in without.stderr
     with_import = subprocess.run(cmd[:3] + ["--import", str(module)] + cmd[3:], capture_output=True, text=True,
                                  timeout=600, check=False)
     assert with_import.returncode == 0, with_import.stderr

@@ -98,3 +98,27 @@ def test_the_default_import_needs_no_ray():
             "torchsym.envs.collect('Reacher-v5', 50, progress=False); "
             "sys.exit(1 if 'ray' in sys.modules else 0)")
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=300).returncode == 0
+
+
+def test_the_rl_benchmark_runs_on_ray_as_it_does_locally_and_resumes(runtime, tmp_path, capsys):
+    """One quick run as a Ray task: the same curve as the process pool's run of it (seeded and
+    one torch thread), and a second call trains nothing (the finished run is on disk)."""
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("rl_bench_ray", root / "benchmarks" / "rl_sample_efficiency.py")
+    bench = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = bench
+    spec.loader.exec_module(bench)
+    argv = ["--quick", "--envs", "InvertedPendulum-v5", "--variants", "plain", "--seeds", "1"]
+    bench.main(argv + ["--backend", "ray", "--out", str(tmp_path / "ray")])
+    bench.main(argv + ["--jobs", "1", "--out", str(tmp_path / "local")])
+    run = ("runs", "InvertedPendulum-v5", "plain", "seed0", "result.json")
+    on_ray = json.loads(tmp_path.joinpath("ray", *run).read_text())
+    local = json.loads(tmp_path.joinpath("local", *run).read_text())
+    assert on_ray["curve"] == local["curve"] and on_ray["curve_steps"] == local["curve_steps"]
+    capsys.readouterr()
+    bench.main(argv + ["--backend", "ray", "--out", str(tmp_path / "ray")])
+    assert "0 runs to do" in capsys.readouterr().out

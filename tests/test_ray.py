@@ -112,6 +112,7 @@ def test_the_rl_benchmark_runs_on_ray_as_it_does_locally_and_resumes(runtime, tm
     bench = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = bench
     spec.loader.exec_module(bench)
+    bench.QUICK["InvertedPendulum-v5"] = bench.Task(950.0, 1, 600, 300, 2)  # a smaller quick task
     argv = ["--quick", "--envs", "InvertedPendulum-v5", "--variants", "plain", "--seeds", "1"]
     bench.main(argv + ["--backend", "ray", "--out", str(tmp_path / "ray")])
     bench.main(argv + ["--jobs", "1", "--out", str(tmp_path / "local")])

@@ -129,9 +129,8 @@ class SpecInference:
         kwargs = {}
         if self.discrete:
             perms = [list(map(int, e.action_map)) for e in kept]
-            kind = tabulated(els, np.zeros((len(kept), 1, 1)), name="actions")
 
-            def permutation(g, kind=kind, perms=perms):
+            def permutation(g, perms=perms):
                 return perms[_index_of(els, g)]
 
             kwargs["action_permutation"] = permutation

@@ -238,11 +238,11 @@ def _candidates(dim: int) -> Group:
     return Group.o2().discretize(8) if dim == 2 else Group.octahedral(full=True)
 
 
-def _embedding(model, dim: int, env_id: str):
-    """``g -> G``: a ``dim``-D workspace element as a world isometry of the model."""
+def _embedding(n: int | None, dim: int, env_id: str):
+    """``g -> G``: a ``dim``-D workspace element as a world isometry of the model, whose plane
+    (if planar) has the world axis ``n`` as its normal."""
     if dim == 3:
         return lambda g: np.asarray(g, dtype=np.float64)
-    n = _planar_normal(model)
     if n is None:
         raise ValueError(f"a 2-D group needs a planar model, but {env_id}'s joints do not all move in "
                          "one coordinate plane; pass a 3-D group")
@@ -324,8 +324,9 @@ def infer_spec(
         if model is not None:
             # The tree decides first: a model with no image (FetchPush's arm) needs no simulator
             # access, and gymnasium-robotics envs cannot be set to a state (mocap-driven arms).
-            dim = group.dim if group is not None else (2 if _planar_normal(model) is not None else 3)
-            embed = _embedding(model, dim, env_id)
+            normal = _planar_normal(model)
+            dim = group.dim if group is not None else (2 if normal is not None else 3)
+            embed = _embedding(normal, dim, env_id)
             candidates = group if group is not None else _candidates(dim)
             found = {}
             for k in range(candidates.order):
@@ -464,12 +465,17 @@ def _without_simulator(env_id, dim, candidates, found, env, start, seed, rtol, o
                          [0.0] * obs_size, time.perf_counter() - start, params)
 
 
+def _act(amap, a, discrete: bool, dtype=np.float64):
+    """The image of action ``a``: ``amap`` a permutation (Discrete) or a matrix (Box)."""
+    return amap[int(a)] if discrete else np.asarray(np.asarray(amap) @ np.asarray(a, dtype=np.float64), dtype=dtype)
+
+
 def _element_fns(S, b, amap, O, c, discrete):
     def state_fn(s):
         return S @ s + b
 
     def action_fn(a):
-        return amap[int(a)] if discrete else np.asarray(amap) @ np.asarray(a, dtype=np.float64)
+        return _act(amap, a, discrete)
 
     def obs_fn(o):
         return np.asarray(o, dtype=np.float64) @ O.T + c
@@ -485,7 +491,7 @@ def _pairs(sim, env, states, S, b, amap, discrete, rng, n):
         sim.set(s)
         o, *_ = sim.step(a)
         sim.set(S @ s + b)
-        ga = amap[int(a)] if discrete else np.asarray(np.asarray(amap) @ a, dtype=env.action_space.dtype)
+        ga = _act(amap, a, discrete, env.action_space.dtype)
         o2, *_ = sim.step(ga)
         x.append(np.asarray(o, dtype=np.float64).ravel())
         y.append(np.asarray(o2, dtype=np.float64).ravel())

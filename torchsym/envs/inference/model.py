@@ -211,18 +211,19 @@ class _Tree:
             return f"geom {self.name('geom', left[0])!r} is no image"
         return None
 
-    def _geom_matches(self, g: int, g2: int, h: np.ndarray) -> bool:
+    def _geom_matches(self, g: int, g2: int, h: np.ndarray, place=None) -> bool:
+        """Whether geom ``g`` under ``h`` is geom ``g2``; ``place`` maps its position (default
+        ``h @ p``; the world's frame is the one shifted by the origin)."""
         m = self.m
         if m.geom_type[g] != m.geom_type[g2]:
             return False
-        if not self.close(m.geom_size[g], m.geom_size[g2], self.tol):
-            return False
+        pos = (h @ m.geom_pos[g]) if place is None else place(m.geom_pos[g])
         r1, r2 = h @ _quat_to_mat(m.geom_quat[g]), _quat_to_mat(m.geom_quat[g2])
-        if m.geom_type[g] == _PLANE:  # a plane is its normal and its offset along it
+        if m.geom_type[g] == _PLANE:  # a plane is its normal and its offset along it (its size is visual)
             n2 = r2[:, 2]
             return (self.close(np.abs(r1[:, 2] @ n2), 1.0, self.rtol)
-                    and self.close((h @ m.geom_pos[g] - m.geom_pos[g2]) @ n2, 0.0, self.tol))
-        if not self.close(h @ m.geom_pos[g], m.geom_pos[g2], self.tol):
+                    and self.close((pos - m.geom_pos[g2]) @ n2, 0.0, self.tol))
+        if not (self.close(m.geom_size[g], m.geom_size[g2], self.tol) and self.close(pos, m.geom_pos[g2], self.tol)):
             return False
         return m.geom_type[g] == _SPHERE or self.close(np.abs(r1), np.abs(r2), self.rtol)
 
@@ -409,26 +410,12 @@ def state_map(model, G, *, origin=None, rtol: float = 1e-2) -> StateMap:
 
 
 def _world_geoms(tree: _Tree, G: np.ndarray, c0: np.ndarray) -> str | None:
-    m = tree.m
     left = list(tree.geoms[0])
     for g in tree.geoms[0]:
-        ok = False
-        for g2 in left:
-            if m.geom_type[g] != m.geom_type[g2]:
-                continue
-            shifted = G @ (m.geom_pos[g] - c0) + c0  # the world is the one frame shifted by c0
-            r1, r2 = G @ _quat_to_mat(m.geom_quat[g]), _quat_to_mat(m.geom_quat[g2])
-            if m.geom_type[g] == _PLANE:
-                n2 = r2[:, 2]
-                ok = tree.close(abs(r1[:, 2] @ n2), 1.0, tree.rtol) and tree.close((shifted - m.geom_pos[g2]) @ n2, 0.0, tree.tol)
-            else:
-                ok = (tree.close(m.geom_size[g], m.geom_size[g2], tree.tol) and tree.close(shifted, m.geom_pos[g2], tree.tol)
-                      and (m.geom_type[g] == _SPHERE or tree.close(np.abs(r1), np.abs(r2), tree.rtol)))
-            if ok:
-                left.remove(g2)
-                break
-        if not ok:
+        hit = next((g2 for g2 in left if tree._geom_matches(g, g2, G, lambda p: G @ (p - c0) + c0)), None)
+        if hit is None:
             return f"the world's geom {tree.name('geom', g)!r} has no image"
+        left.remove(hit)
     return None
 
 

@@ -240,7 +240,7 @@ def _offset_arm_class():
 def test_a_model_of_our_own_off_the_origin_and_turned(tmp_path):
     """A planar arm at a random base point, its frame turned by a random angle: about its base
     every element of D8 is exact, the observation's origin is the base in the tip's components;
-    about the world origin nothing is."""
+    about the world origin only elements that fix the base pass."""
     import gymnasium as gym
 
     rng = np.random.default_rng()
@@ -256,6 +256,11 @@ def test_a_model_of_our_own_off_the_origin_and_turned(tmp_path):
         assert {e.status for e in about_base.kept} == {"exact"}
         assert np.allclose(about_base.obs_origin[6:], centre, atol=1e-9)
         assert verify(env_id, about_base.group, spec=about_base.spec, progress=False).passed
-        assert infer_spec(env_id, progress=False).group.order == 1
+        # about the world origin only an element that fixes the base can pass (a mirror line
+        # through the origin that the base happens to lie on, to the geometric tolerance)
+        about_zero = infer_spec(env_id, progress=False)
+        for e in about_zero.kept:
+            g = np.asarray(e.element)
+            assert np.linalg.norm(g @ centre - centre) < 0.05, (centre, turn, e.label)
     finally:
         gym.registry.pop(env_id, None)

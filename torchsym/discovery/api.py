@@ -15,6 +15,7 @@ from .centre import centre_params, check_centre, locate_centre, taken_about
 from .paper import paper_discover
 from .report import InconclusiveWarning, SymmetryReport
 from .scoring import point_sample
+from .working import MAX_POINTS
 
 __all__ = ["discover"]
 
@@ -43,7 +44,7 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
              angle_increment: float = ANGLE_INCREMENT, seed: int = 0, device=None, buffer_size: int | None = None,
              source: str = "explore", progress: bool = True, split: str | None = None,
              centre=_DEFAULT, online: bool = False, backend: str = "local", num_workers: int = 2,
-             address: str | None = None):
+             address: str | None = None, max_points=_DEFAULT):
     """Find the rotations and reflections (about the buffer's centre) that map a point buffer into itself.
 
     Args:
@@ -96,6 +97,11 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
             decided: with an env id, the exploration stops there (``buffer_size`` is then the
             cap, default 20 000 points; :func:`torchsym.discovery.explore_online`); with a buffer,
             its rows are the stream, in batches of 500. Calibrated mode only.
+        max_points: the calibrated test runs on the buffer's distinct rows, at most this many
+            (default 100 000): past it, a uniform random subset of them, seeded by ``seed`` and
+            kept in buffer order (:mod:`torchsym.discovery.working`; the report's
+            ``params["working_points"]`` says how many). ``None``: all of them. The paper mode
+            always uses the whole buffer (its test).
 
     Returns:
         A :class:`SymmetryReport`; ``report.group`` is the exact group found. With
@@ -123,6 +129,13 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
         raise ValueError(f"split must be one of {SPLITS} or None, got {split!r}")
     if split is not None and method == "paper":
         raise ValueError("split applies to method='calibrated' (the paper's test has no held-out half)")
+    if max_points is _DEFAULT:
+        max_points = MAX_POINTS
+    else:
+        max_points = check_int(max_points, "max_points", minimum=4)
+        if method == "paper" or online:
+            raise ValueError("max_points applies to method='calibrated' with online=False (the paper's test and "
+                             "the online one use every point)")
     if not isinstance(online, bool):
         raise TypeError(f"online must be True or False, got {online!r}")
     if backend not in ("local", "ray"):
@@ -145,7 +158,7 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
     gen = torch.Generator().manual_seed(seed)  # every random draw goes through it
     if method == "paper":
         return _paper(pts, epsilon, threshold, num_tests, inc, gen, seed, centre)
-    report = calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, split, centre)
+    report = calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, split, centre, max_points)
     if not report.conclusive:
         warnings.warn(report.warning, InconclusiveWarning, stacklevel=2)
     return report

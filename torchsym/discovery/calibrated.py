@@ -20,6 +20,7 @@ from .nearest import ScaledNearest
 from .report import FamilyResult, SymmetryReport
 from .scoring import describe_elements, point_sample, representatives, sweep_family
 from .soft import kernel_weights, refine
+from .working import MAX_POINTS, working_set
 
 __all__ = ["calibrated_discover"]
 
@@ -44,34 +45,23 @@ def _dedupe_axes(axes: list[torch.Tensor], tol: float = 1e-3) -> list[torch.Tens
     return out
 
 
-def _distinct_unit(pts: torch.Tensor) -> tuple[torch.Tensor, float]:
-    """The distinct rows of ``pts`` in order of first occurrence, divided by their RMS norm.
-
-    Duplicates would land on both sides of the reference / held-out split, where the identity
-    matches them exactly and the tolerance shrinks (a buffer repeated twice then loses true
-    symmetries); without them a repeated buffer is the original. The test is about where the
-    buffer is, so multiplicity carries nothing it needs. The scale: every step is then the same
-    for ``c * X`` whatever ``c`` (the maps fix the origin), and no distance over- or underflows.
-    """
-    n = pts.shape[0]
-    uniq, inverse = torch.unique(pts, dim=0, return_inverse=True)
-    if uniq.shape[0] < n:
-        first = torch.full((uniq.shape[0],), n, dtype=torch.long, device=pts.device)
-        first = first.scatter_reduce(0, inverse, torch.arange(n, device=pts.device), reduce="amin")
-        pts = pts.index_select(0, first.sort().values)
-    if pts.shape[0] < 4:
-        raise ValueError(f"points has {pts.shape[0]} distinct row(s) among {n}: need at least 4 distinct points")
+def _unit(pts: torch.Tensor) -> tuple[torch.Tensor, float]:
+    """``pts`` divided by their RMS norm, and that norm: every step is then the same for ``c * X``
+    whatever ``c`` (the maps fix the origin), and no distance over- or underflows."""
     scale = float(pts.double().norm(dim=1).pow(2).mean().sqrt())
     return (pts.double() / scale).to(pts.dtype), scale
 
 
 def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, split="random",
-                        centre="auto") -> SymmetryReport:
+                        centre="auto", max_points: int | None = MAX_POINTS) -> SymmetryReport:
     given = pts
     t0 = time.perf_counter()
-    centre_fit, origin = locate_centre(given, centre, seed, split)
+    work, distinct = working_set(given, max_points, gen)
+    if distinct < 4:
+        raise ValueError(f"points has {distinct} distinct row(s) among {given.shape[0]}: need at least 4 distinct points")
+    centre_fit, origin = locate_centre(work, centre, seed, split)
     centre_time = time.perf_counter() - t0
-    pts, unit = _distinct_unit(taken_about(given, origin))
+    pts, unit = _unit(taken_about(work, origin))
     if epsilon is not None:
         epsilon = epsilon / unit
     n, d = pts.shape
@@ -180,7 +170,8 @@ def calibrated_discover(pts, epsilon, threshold, num_tests, inc, gen, seed, spli
               "baseline": cal.baseline, "threshold": cal.threshold, "num_tests": cal.num_tests,
               "reference_points": int(cal.folds[0].reference.shape[0]), "angle_increment": step, "snap_atol": atol,
               "seed": seed, "device": str(pts.device), "epsilon": None if epsilon is None else epsilon * unit,
-              "split": cal.split, "distinct_points": n, "duplicates": given.shape[0] - n,
+              "split": cal.split, "distinct_points": distinct, "duplicates": given.shape[0] - distinct,
+              "working_points": n,
               "design_effect": cal.deff, "frame": _frame_params(frame), **_decision_params(cal, judged),
               "support": None if support is None else {**support, "group": None if refused is None else refused.name}}
     elements = describe_elements(group, test)

@@ -11,6 +11,7 @@ import torch
 
 ray = pytest.importorskip("ray", reason="the ray extra: pip install 'torchsym[ray]'")
 
+import torchsym  # noqa: E402
 from torchsym import discover  # noqa: E402
 from torchsym.envs import collect, coverage, get_effector  # noqa: E402
 from torchsym.envs.ray_backend import ray_runtime  # noqa: E402
@@ -100,11 +101,30 @@ def test_the_default_import_needs_no_ray():
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, timeout=300).returncode == 0
 
 
-def test_the_rl_benchmark_runs_on_ray_as_it_does_locally_and_resumes(runtime, tmp_path, capsys):
-    """One quick run as a Ray task: the same curve as the process pool's run of it (seeded and
-    one torch thread), and a second call trains nothing (the finished run is on disk)."""
+def _kill_when_it_evaluates(log, killed: list, timeout: float = 300.0) -> None:
+    """SIGKILL the Ray worker running ``run_one`` once ``log`` has its first evaluation row."""
+    import os
+    import signal
+    import time
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and not killed:
+        if log.exists() and len(log.read_text().splitlines()) >= 2:
+            pids = subprocess.run(["pgrep", "-f", "ray::run_one"], capture_output=True, text=True).stdout.split()
+            for pid in pids:
+                os.kill(int(pid), signal.SIGKILL)
+            if pids:
+                killed.extend(pids)
+        time.sleep(0.05)
+
+
+def test_the_rl_benchmark_runs_on_ray_as_it_does_locally_retries_and_resumes(runtime, tmp_path, capsys):
+    """One quick run as a Ray task, its worker killed midway (after its first evaluation): the
+    task is retried, and gives the same curve as the process pool's run of it (seeded, one torch
+    thread); a second call trains nothing (the finished run is on disk)."""
     import importlib.util
     import json
+    import threading
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
@@ -114,12 +134,28 @@ def test_the_rl_benchmark_runs_on_ray_as_it_does_locally_and_resumes(runtime, tm
     spec.loader.exec_module(bench)
     bench.QUICK["InvertedPendulum-v5"] = bench.Task(950.0, 1, 600, 300, 2)  # a smaller quick task
     argv = ["--quick", "--envs", "InvertedPendulum-v5", "--variants", "plain", "--seeds", "1"]
+    run = ("runs", "InvertedPendulum-v5", "plain", "seed0")
+    killed = []
+    killer = threading.Thread(target=_kill_when_it_evaluates,
+                              args=(tmp_path.joinpath("ray", *run, "log.csv"), killed), daemon=True)
+    killer.start()
     bench.main(argv + ["--backend", "ray", "--out", str(tmp_path / "ray")])
+    killer.join(timeout=1)
+    assert killed, "the run finished before its worker could be killed"
     bench.main(argv + ["--jobs", "1", "--out", str(tmp_path / "local")])
-    run = ("runs", "InvertedPendulum-v5", "plain", "seed0", "result.json")
-    on_ray = json.loads(tmp_path.joinpath("ray", *run).read_text())
-    local = json.loads(tmp_path.joinpath("local", *run).read_text())
+    on_ray = json.loads(tmp_path.joinpath("ray", *run, "result.json").read_text())
+    local = json.loads(tmp_path.joinpath("local", *run, "result.json").read_text())
     assert on_ray["curve"] == local["curve"] and on_ray["curve_steps"] == local["curve_steps"]
     capsys.readouterr()
     bench.main(argv + ["--backend", "ray", "--out", str(tmp_path / "ray")])
     assert "0 runs to do" in capsys.readouterr().out
+
+
+def test_a_sweep_on_ray_gives_the_reports_of_the_process_pool(runtime):
+    envs = ["InvertedPendulum-v5", "Reacher-v5"]
+    on_ray = torchsym.discover_envs(envs, seeds=[5], buffer_size=300, backend="ray", progress=False)
+    local = torchsym.discover_envs(envs, seeds=[5], buffer_size=300, jobs=2, progress=False)
+    assert not on_ray.errors and set(on_ray.reports) == set(local.reports)
+    for key, report in local.reports.items():
+        assert on_ray.reports[key].group == report.group
+        assert on_ray.reports[key].params["threshold"] == report.params["threshold"]

@@ -6,7 +6,7 @@ generate, with the representations that equivariant layers are built from.
 """
 
 from .discovery import (Candidate, InconclusiveWarning, OnlineDiscovery, OnlineReport, SymmetryReport, discover,
-                        soft_confidence)
+                        discover_envs, soft_confidence)
 from .envs.verify import DynamicsReport, verify
 from .groups import Group
 from .nn import EquivariantLinear, EquivariantMLP, check_equivariance
@@ -17,6 +17,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "discover",
+    "discover_envs",
     "OnlineDiscovery",
     "OnlineReport",
     "soft_confidence",

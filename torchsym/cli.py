@@ -70,6 +70,11 @@ def _discover(args) -> int:
 
     if args.demo is not None and args.target is not None:
         raise CLIError("give either ENV_ID / POINTS or --demo, not both")
+    many = args.all_envs or args.envs is not None
+    if many and (args.demo is not None or args.target is not None):
+        raise CLIError("--all-envs / --envs run many envs: give no ENV_ID / POINTS or --demo beside them")
+    if not many and (args.seeds is not None or args.backend != "local" or args.address is not None or args.jobs != 2):
+        raise CLIError("--seeds, --jobs, --backend and --address are for a sweep (--all-envs or --envs)")
     out = _check_out(args)
     if args.buffer_size is not None and args.buffer_size < 4:
         raise CLIError(f"--buffer-size must be an integer >= 4, got {args.buffer_size}")
@@ -77,6 +82,8 @@ def _discover(args) -> int:
                   seed=args.seed, device=args.device, split=args.split)
     if args.centre is not None:
         kwargs["centre"] = _parse_centre(args.centre)
+    if many:
+        return _discover_envs(args, kwargs, out)
     try:
         if args.demo is not None:
             n = 2000 if args.buffer_size is None else args.buffer_size
@@ -100,6 +107,27 @@ def _discover(args) -> int:
     if out is not None:
         _write_outputs(report, out)
     return 0
+
+
+def _discover_envs(args, kwargs: dict, out: Path | None) -> int:
+    """``discover --all-envs`` / ``--envs``: every env and seed in parallel, one report each."""
+    from .discovery.survey import discover_envs
+
+    if args.seed != 0:
+        raise CLIError("a sweep runs seeds 0 .. N-1: give --seeds N, not --seed")
+    del kwargs["seed"]
+    envs = None if args.all_envs else [e for e in args.envs.split(",") if e]
+    kwargs.update(buffer_size=args.buffer_size, source=args.source)
+    try:
+        survey = discover_envs(envs, 1 if args.seeds is None else args.seeds, backend=args.backend, jobs=args.jobs,
+                               address=args.address, imports=args.imports, progress=not args.quiet, **kwargs)
+    except (ValueError, TypeError, ImportError) as exc:
+        raise CLIError(f"{exc}")
+    print(survey)
+    if out is not None:
+        survey.save(out)
+        print(f"wrote {len(survey.reports)} report(s) and summary.md / summary.json into {out}")
+    return 1 if survey.errors else 0
 
 
 _SCRATCH = ".tmp-torchsym-"  # the scratch folder's prefix inside --out
@@ -314,7 +342,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the point the symmetries are about: estimated from the buffer (auto, the calibrated "
                         "default), the origin (the paper mode's default) or the given coordinates")
     d.add_argument("--device", default=None, help="torch device, e.g. cpu or cuda")
-    d.add_argument("--out", default=None, help="folder to write report.json, group.json and report.png into")
+    sweep = d.add_argument_group("sweeps: many envs and seeds in parallel, one report each and a summary table")
+    sweep.add_argument("--all-envs", action="store_true",
+                       help="every env with a registered end-effector abstraction (with --import: yours too)")
+    sweep.add_argument("--envs", default=None, metavar="ID,ID,...", help="these env ids")
+    sweep.add_argument("--seeds", type=int, default=None, help="seeds 0 .. N-1 per env (default 1)")
+    sweep.add_argument("--jobs", type=int, default=2, help="parallel jobs (default 2: processes, or the CPUs of "
+                                                           "a local Ray runtime)")
+    sweep.add_argument("--backend", choices=("local", "ray"), default="local",
+                       help="local: a process pool; ray: each job a Ray task (pip install 'torchsym[ray]')")
+    sweep.add_argument("--address", default=None, help="with --backend ray: the cluster to join (default: a local runtime)")
+    d.add_argument("--out", default=None, help="folder to write report.json, group.json and report.png into (a "
+                                               "sweep: ENV/seedK/report.json, group.json and summary.md)")
     d.add_argument("--force", action="store_true", help="allow writing into a non-empty --out folder")
     d.set_defaults(func=_discover)
 

@@ -3,7 +3,7 @@ point in ``info``.
 
 The actor splits each dimension of a Box action space into ``steps`` values from low to high and
 enumerates their combinations in nested-loop order (the first dimension is the outer loop, as in
-``itertools.product``). After every reset it takes the next combination (cycling); on every other
+``itertools.product``); a Discrete action space's grid is its actions. After every reset it takes the next combination (cycling); on every other
 step it takes a uniformly random one of the combinations. :func:`torchsym.envs.collect` runs it
 in this process, in vector-env workers or on Ray workers (:mod:`torchsym.envs.ray_backend`).
 """
@@ -28,10 +28,11 @@ def _gym():
 
 
 class ExplorationActor:
-    """The paper's exploration actor over a Box action space.
+    """The paper's exploration actor over a Box (or Discrete) action space.
 
     Args:
-        action_space: a ``gymnasium.spaces.Box`` with finite bounds.
+        action_space: a ``gymnasium.spaces.Box`` with finite bounds, or a
+            ``gymnasium.spaces.Discrete`` (its grid is every action, whatever ``steps``).
         steps: values per action dimension (>= 2: low and high are always included).
         seed: seed of the numpy Generator that draws the random steps.
         env_id: name used in error messages.
@@ -49,13 +50,22 @@ class ExplorationActor:
     def __init__(self, action_space, steps: int = 5, *, seed: int = 0, env_id: str | None = None):
         gym = _gym()
         name = env_id or "the environment"
-        if not isinstance(action_space, gym.spaces.Box):
+        if not isinstance(action_space, (gym.spaces.Box, gym.spaces.Discrete)):
             raise TypeError(
-                f"the exploration actor needs a Box action space; {name} has "
+                f"the exploration actor needs a Box or Discrete action space; {name} has "
                 f"{action_space!r} ({type(action_space).__name__})"
             )
         if isinstance(steps, bool) or not isinstance(steps, int) or steps < 2:
             raise ValueError(f"steps must be an int >= 2, got {steps!r}")
+        self.steps = steps
+        self.rng = np.random.default_rng(seed)
+        self.cursor = 0
+        self.offset, self.stride = 0, 1
+        if isinstance(action_space, gym.spaces.Discrete):
+            start = int(action_space.start)
+            self.grid = np.arange(start, start + int(action_space.n), dtype=action_space.dtype)[:, None]
+            self.shape = ()
+            return
         low = np.asarray(action_space.low, dtype=np.float64).reshape(-1)
         high = np.asarray(action_space.high, dtype=np.float64).reshape(-1)
         if not (np.isfinite(low).all() and np.isfinite(high).all()):
@@ -69,10 +79,6 @@ class ExplorationActor:
         mesh = np.meshgrid(*axes, indexing="ij")  # "ij" + C-order ravel = itertools.product order
         self.grid = np.stack([m.reshape(-1) for m in mesh], axis=1).astype(action_space.dtype)
         self.shape = action_space.shape
-        self.steps = steps
-        self.rng = np.random.default_rng(seed)
-        self.cursor = 0
-        self.offset, self.stride = 0, 1
 
     def share(self, worker: int, workers: int) -> None:
         """Take only the combinations ``worker, worker + workers, ...`` after resets: one of

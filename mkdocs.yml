@@ -48,6 +48,7 @@ nav:
       - An environment without a spec: infer-spec.md
       - Environments, specs and the dynamics check: environments.md
       - From a group to a network (and escnn): networks.md
+      - Beyond one machine (Ray, large buffers): cluster.md
       - Command line: cli.md
   - Benchmarks: benchmarks.md
   - Limitations: limitations.md

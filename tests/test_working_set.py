@@ -54,6 +54,8 @@ def test_a_capped_buffer_gives_the_group_of_the_whole_one(name):
         capped = torchsym.discover(x, seed=seed, max_points=6000)
     assert capped.params["working_points"] == 6000 and whole.params["working_points"] == 12_000
     assert capped.params["distinct_points"] == whole.params["distinct_points"] == 12_000
+    assert "(12000 distinct; tested on a uniform 6000 of them)" in str(capped)
+    assert "tested on a uniform" not in str(whole)
     assert capped.group.name == whole.group.name, seed
     assert all(capped.group.contains(m, atol=1e-3) for m in whole.group.elements), seed
 

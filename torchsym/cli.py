@@ -420,18 +420,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _import(name: str) -> None:
     """Import a module by dotted name, or a ``.py`` file by path (its registrations then hold)."""
-    import importlib
-    import importlib.util
+    from ._modules import import_module_or_file
 
     try:
         if name.endswith(".py"):
-            path = _readable_file(name, "--import")
-            spec = importlib.util.spec_from_file_location(path.stem, path)
-            module = importlib.util.module_from_spec(spec)
-            sys.modules[path.stem] = module
-            spec.loader.exec_module(module)
-        else:
-            importlib.import_module(name)
+            _readable_file(name, "--import")
+        import_module_or_file(name)
     except CLIError:
         raise
     except Exception as exc:  # noqa: BLE001 - whatever the user's module raises, as one line

@@ -86,6 +86,16 @@ class FamilyResult:
         )
 
 
+def _working_note(params: dict) -> str:
+    """Duplicates dropped and the working-set cap, for the report's header (older reports: nothing)."""
+    distinct, used = params.get("distinct_points"), params.get("working_points")
+    if not (_is_number(distinct) and _is_number(used)):
+        return ""
+    if used < distinct:
+        return f" ({distinct} distinct; tested on a uniform {used} of them)"
+    return f" ({distinct} distinct)" if params.get("duplicates") else ""
+
+
 def _split_note(params: dict) -> str:
     """How the held-out tests were drawn, for the report's header (older reports: nothing)."""
     if params.get("split") != "blocks":
@@ -267,7 +277,8 @@ class SymmetryReport:
     # --- display ---------------------------------------------------------------------------
     def __str__(self) -> str:
         p = self.params
-        lines = [f"SymmetryReport: {self.dim}-D buffer of {self.num_points} points, method={self.method!r}"]
+        lines = [f"SymmetryReport: {self.dim}-D buffer of {self.num_points} points, method={self.method!r}"
+                 + _working_note(p)]
         if self.method == "paper":
             lines.append(f"  epsilon={p['epsilon']:g}  threshold={p['threshold']:g}  num_tests={p['num_tests']}"
                          f"  angle_increment={p['angle_increment']:g}")

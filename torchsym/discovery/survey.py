@@ -34,21 +34,10 @@ BACKENDS = ("local", "ray")
 
 
 def _import_all(imports) -> None:
-    import importlib
-    import importlib.util
-    import sys
+    from .._modules import import_module_or_file
 
     for name in imports:
-        if str(name).endswith(".py"):
-            path = Path(name)
-            if path.stem in sys.modules:
-                continue
-            spec = importlib.util.spec_from_file_location(path.stem, path)
-            module = importlib.util.module_from_spec(spec)
-            sys.modules[path.stem] = module
-            spec.loader.exec_module(module)
-        else:
-            importlib.import_module(name)
+        import_module_or_file(name)
 
 
 def _job(env_id: str, seed: int, kwargs: dict, imports: tuple) -> dict:
@@ -150,7 +139,8 @@ def discover_envs(env_ids=None, seeds=1, *, backend: str = "local", jobs: int = 
         env_ids: gymnasium ids with a registered end-effector abstraction; ``None``: every one
             registered (:func:`torchsym.envs.registered_effectors`).
         seeds: a number ``k`` (seeds ``0 .. k-1``) or a list of seeds.
-        backend: ``"local"`` (a pool of ``jobs`` processes; ``jobs=1`` runs in this one) or
+        backend: ``"local"`` (a pool of ``jobs`` spawned processes, so a script calling this
+            needs the usual ``if __name__ == "__main__":`` guard; ``jobs=1`` runs in this one) or
             ``"ray"`` (each pair a Ray task with one CPU: a local runtime of ``jobs`` CPUs, or the
             cluster at ``address``, as many at once as it has CPUs; ``pip install 'torchsym[ray]'``).
         imports: modules (dotted names or ``.py`` files) each worker imports first: where your own

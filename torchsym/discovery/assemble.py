@@ -59,12 +59,17 @@ def _close(mats: torch.Tensor, atol: float) -> Group:
         raise ValueError("the closure of the candidates does not terminate")
     for _ in range(6):
         prod = (els[:, None] @ els[None]).reshape(-1, d, d)
-        dist = (prod[:, None] - els[None]).abs().amax(dim=(2, 3))
-        best = dist.min(dim=1)
-        table = best.indices.reshape(n, n)
-        if float(best.values.max()) > _MERGE:
+        # the nearest element of each product by one (n^2, n) matmul of squared distances, then
+        # the entrywise distance to it alone: the (n^2, n, d, d) differences took 2 GiB at n = 240.
+        # Elements are far apart next to _MERGE, so both norms pick the same nearest one.
+        flat, pflat = els.reshape(n, -1), prod.reshape(n * n, -1)
+        sq = pflat.pow(2).sum(1, keepdim=True) + flat.pow(2).sum(1)[None] - 2 * pflat @ flat.T
+        index = sq.argmin(dim=1)
+        table = index.reshape(n, n)
+        gap = (prod - els[index]).abs().amax(dim=(1, 2))
+        if float(gap.max()) > _MERGE:
             raise ValueError("the candidates do not close into a group")
-        if float(best.values.max()) < 1e-10:
+        if float(gap.max()) < 1e-10:
             break
         latin = torch.arange(n)
         if not all(bool((table[i].sort().values == latin).all()) for i in range(n)):

@@ -96,11 +96,10 @@ def test_terminated_states_are_dropped_and_the_env_is_reset():
     assert float(pts[:, 0].min()) >= np.cos(0.2)
 
 
-def test_non_box_action_space_is_a_clear_type_error():
-    with pytest.raises(TypeError, match=r"CartPole-v1.*Discrete"):
-        collect("CartPole-v1", 10, progress=False, effector=lambda env, obs: [0.0, 0.0])
-    with pytest.raises(TypeError, match="Box"):
-        ExplorationActor(gym.spaces.Discrete(3))
+def test_an_action_space_that_is_neither_box_nor_discrete_is_a_clear_type_error():
+    with pytest.raises(TypeError, match=r"MyArm-v0 has MultiBinary\(2\).*needs a Box or Discrete|needs a Box or "
+                                        r"Discrete action space; MyArm-v0 has MultiBinary"):
+        ExplorationActor(gym.spaces.MultiBinary(2), env_id="MyArm-v0")
 
 
 @pytest.mark.parametrize("kwargs, match", [

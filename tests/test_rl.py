@@ -571,8 +571,14 @@ def test_train_on_the_discovered_group_caches_it_and_names_what_differs(tmp_path
     assert from_cache and group == Group.load(cached[0])
     note = compare_groups(Group.dihedral(2), Group.from_matrices(torch.diag(torch.tensor([-1.0, 1.0]))[None]))
     assert "D2" in note and "found but not in the spec's" in note and "rotation 180 deg" in note
-    with pytest.raises(ValueError, match="group='discover' for CartPole-v1"):
-        train("CartPole-v1", "equivariant", group="discover", steps=10, progress=False)
+    # a Discrete action space is explored too: CartPole trains on what its buffer shows, and a
+    # group other than the spec's D1 is named in a warning
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        cart = train("CartPole-v1", "equivariant", group="discover", steps=10, eval_every=10, eval_episodes=1,
+                     progress=False)
+    named = [w for w in caught if "discovered group" in str(w.message)]
+    assert (cart.config["group"] == "D1") == (not named), (cart.config["group"], named)
 
 
 def test_train_infers_a_spec_for_an_env_without_one(tmp_path, monkeypatch):

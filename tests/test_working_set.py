@@ -44,8 +44,10 @@ def test_the_cap_draws_a_seeded_subset_in_buffer_order():
     assert torch.equal(same, x)
 
 
-@pytest.mark.parametrize("name", ["square", "box"])
-def test_a_capped_buffer_gives_the_group_of_the_whole_one(name):
+# the elements agree within the precision targets of the frame fit (0.1 deg in 2-D, 0.3 deg in 3-D,
+# as matrix entries): two estimates from 6000 and 12 000 points differ by their errors
+@pytest.mark.parametrize("name, atol", [("square", 1.7e-3), ("box", 5.2e-3)])
+def test_a_capped_buffer_gives_the_group_of_the_whole_one(name, atol):
     seed = int(torch.randint(10_000, (1,)))
     x = demo_points(name, 12_000, seed=seed)
     with warnings.catch_warnings():
@@ -57,7 +59,7 @@ def test_a_capped_buffer_gives_the_group_of_the_whole_one(name):
     assert "(12000 distinct; tested on a uniform 6000 of them)" in str(capped)
     assert "tested on a uniform" not in str(whole)
     assert capped.group.name == whole.group.name, seed
-    assert all(capped.group.contains(m, atol=1e-3) for m in whole.group.elements), seed
+    assert all(capped.group.contains(m, atol=atol) for m in whole.group.elements), seed
 
 
 @pytest.mark.parametrize("kwargs, error, match", [

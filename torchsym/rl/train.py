@@ -381,7 +381,7 @@ def _discovered(env_id: str, agent: str, spec_group: Group, progress: bool) -> G
 
     try:
         group, _ = discovered_group(env_id, progress=progress)
-    except (ValueError, TypeError) as exc:  # TypeError: a Discrete action space cannot be explored
+    except (ValueError, TypeError) as exc:  # TypeError: an action space the exploration actor cannot sweep
         raise ValueError(f"group='discover' for {env_id}: {exc}") from None
     if not group.is_finite and agent != "canonical":
         group = group.discretize(CONTINUOUS_CHECK)

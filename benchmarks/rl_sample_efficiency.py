@@ -317,23 +317,14 @@ def _run_on_ray(args, report, jobs: int, address: str | None) -> None:
     """Each run a Ray task with one CPU: on a local runtime of ``jobs`` CPUs, or on the cluster
     at ``address`` (as many at once as it has CPUs). A task whose worker dies is retried
     (``max_retries``); ``run_one`` starts a run without its ``result.json`` from scratch."""
-    from torchsym.envs.ray_backend import ray_runtime
+    from torchsym.envs.ray_backend import ray_tasks
 
-    ray = ray_runtime(address, num_cpus=None if address else jobs)
     if __name__ != "__main__":  # loaded as a module (the tests): its workers cannot import it by name
         from ray import cloudpickle
 
         cloudpickle.register_pickle_by_value(sys.modules[__name__])
-    task = ray.remote(num_cpus=1, max_retries=2)(run_one)
-    pending = [task.remote(*a) for a in args]
-    try:
-        for i in range(1, len(pending) + 1):
-            done, pending = ray.wait(pending, num_returns=1)
-            report(i, ray.get(done[0]))
-    except BaseException:
-        for ref in pending:
-            ray.cancel(ref, force=True)
-        raise
+    for i, result in enumerate(ray_tasks(run_one, args, jobs=jobs, address=address), 1):
+        report(i, result)
 
 
 # ----------------------------------------------------------------------------- summary

@@ -21,6 +21,7 @@ __all__ = ["discover"]
 
 METHODS = ("calibrated", "paper")
 SOURCES = ("explore", "kinematics")
+BACKENDS = ("local", "ray")  # where an env's exploration (discover) or a sweep's jobs (discover_envs) run
 _DEFAULT = object()  # centre: "auto" in calibrated mode, the origin in paper mode
 
 
@@ -138,7 +139,7 @@ def discover(points, *, method: str = "calibrated", epsilon: float | None = None
                              "the online one use every point)")
     if not isinstance(online, bool):
         raise TypeError(f"online must be True or False, got {online!r}")
-    if backend not in ("local", "ray"):
+    if backend not in BACKENDS:
         raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
     if backend == "ray" and not (isinstance(points, str) and source == "explore" and not online):
         raise ValueError("backend='ray' explores an env id in parallel: it needs an env id, "

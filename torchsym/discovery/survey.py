@@ -26,11 +26,11 @@ from pathlib import Path
 from .._checks import check_int
 from .._io import atomic_write_text
 from .._progress import progress_bar
+from .api import BACKENDS
 from .report import SymmetryReport
 
 __all__ = ["EnvSurvey", "discover_envs"]
 
-BACKENDS = ("local", "ray")
 
 
 def _import_all(imports) -> None:
@@ -212,18 +212,9 @@ def _run(pairs, kwargs, imports, backend, jobs, address):
     """The jobs' results as they finish."""
     args = [(e, s, kwargs, imports) for e, s in pairs]
     if backend == "ray":
-        from ..envs.ray_backend import ray_runtime
+        from ..envs.ray_backend import ray_tasks
 
-        ray = ray_runtime(address, num_cpus=None if address else jobs)
-        remote = ray.remote(num_cpus=1, max_retries=2)(_job)
-        pending = [remote.remote(*a) for a in args]
-        try:
-            while pending:
-                done, pending = ray.wait(pending, num_returns=1)
-                yield ray.get(done[0])
-        finally:
-            for ref in pending:
-                ray.cancel(ref, force=True)
+        yield from ray_tasks(_job, args, jobs=jobs, address=address)
         return
     if jobs == 1 or len(args) == 1:
         for a in args:

@@ -22,7 +22,7 @@ import warnings
 
 import numpy as np
 
-__all__ = ["collect_ray", "ray_runtime"]
+__all__ = ["collect_ray", "ray_runtime", "ray_tasks"]
 
 _HINT = "pip install 'torchsym[ray]'"
 CHUNK = 500
@@ -52,6 +52,23 @@ def ray_runtime(address: str | None = None, num_cpus: int | None = None):
             # starve (importing torch took 48 s instead of 3 next to two training processes).
             ray.init(num_cpus=num_cpus, _system_config={"worker_niceness": 0}, **kwargs)
     return ray
+
+
+def ray_tasks(fn, calls, *, jobs: int, address: str | None = None, max_retries: int = 2):
+    """Run ``fn(*args)`` for each ``args`` in ``calls`` as Ray tasks of one CPU each, on a local
+    runtime of ``jobs`` CPUs (or the cluster at ``address``), and yield the results as they finish.
+    A task whose worker dies is retried ``max_retries`` times; leaving early (an error, an
+    interrupt) cancels the tasks still pending."""
+    ray = ray_runtime(address, num_cpus=None if address else jobs)
+    remote = ray.remote(num_cpus=1, max_retries=max_retries)(fn)
+    pending = [remote.remote(*args) for args in calls]
+    try:
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            yield ray.get(done[0])
+    finally:
+        for ref in pending:
+            ray.cancel(ref, force=True)
 
 
 class _Explorer:

@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/rl_sample_efficiency.py [--quick] [--envs ...] [--seeds N]
         [--variants ...] [--jobs 2] [--backend local|ray] [--address ADDR] [--out DIR]
-        [--summarise] [--hold K]
+        [--summarise] [--hold K] [--hparams KEY=VALUE ...]
 
 Per environment (SAC on InvertedPendulum-v5 and Reacher-v5, Double DQN on CartPole-v1), each
 variant (plain, equivariant, augment; the same hyper-parameters, ``torchsym.rl.DEFAULTS``, tuned
@@ -44,6 +44,10 @@ runs have finished), ``OUT/summary.json``, ``OUT/curves_<env>.png`` (mean +- std
 selection other than the default (``--envs``, ``--variants`` or ``--seeds`` given otherwise, or
 ``--hold`` other than 3) writes ``summary_<envs>_<variants>[_<N>seeds][_hold<K>].md`` and the
 like instead, so that a side run leaves the full table's files alone.
+``--hparams KEY=VALUE ...`` overrides ``torchsym.rl.DEFAULTS`` for every run of the command
+(values read as JSON: ``target_tau=0.005``, ``hidden=[256,256]``); they are part of each run's
+recorded task, so give such a run its own ``--out`` (a folder holding runs of other settings is
+refused, as for another budget).
 ``--quick`` writes to ``runs/rl_sample_efficiency_quick/`` (not committed).
 """
 
@@ -56,7 +60,7 @@ import signal
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from multiprocessing import get_context
 from pathlib import Path
 
@@ -99,6 +103,7 @@ class Task:
     budget: int
     eval_every: int
     eval_episodes: int
+    hparams: dict = field(default_factory=dict)  # overrides of torchsym.rl.DEFAULTS (--hparams)
 
 
 TASKS = {
@@ -152,7 +157,8 @@ def run_one(out: str, env_id: str, variant: str, seed: int, task: dict) -> dict:
     extra = dict(extra)
     group = extra.pop("group", group)
     r = train(env_id, agent, steps=task["budget"], seed=seed, out=folder, group=group, spec=spec,
-              eval_every=task["eval_every"], eval_episodes=task["eval_episodes"], progress=False, **extra)
+              eval_every=task["eval_every"], eval_episodes=task["eval_episodes"], progress=False,
+              **{**extra, **task.get("hparams", {})})
     result = {
         "env_id": env_id, "variant": variant, "seed": seed, "task": task,
         **r.metrics(task["threshold"], HOLD, task["budget"]),
@@ -258,7 +264,7 @@ def load_result(out: Path, env_id: str, variant: str, seed: int, task: Task) -> 
         return None
     result = json.loads(path.read_text())
     want = {k: v for k, v in asdict(task).items() if k != "seeds"}
-    got = {k: v for k, v in result["task"].items() if k != "seeds"}
+    got = {"hparams": {}, **{k: v for k, v in result["task"].items() if k != "seeds"}}
     if got != want:
         sys.exit(f"{path} was run with {got}, not {want}: use another --out")
     return result
@@ -411,7 +417,10 @@ def summarise(out: Path, tasks: dict[str, Task], variants, quick: bool, suffix: 
         "# RL sample efficiency: plain vs equivariant vs augment vs equivariant-matched vs canonical"
         + (" (--quick)" if quick else ""),
         "",
-        "Same hyper-parameters for every variant (tuned on plain). Hold: the first evaluation "
+        "Same hyper-parameters for every variant (tuned on plain"
+        + "".join(f"; {e}: {', '.join(f'{k}={v!r}' for k, v in t.hparams.items())} over the defaults"
+                  for e, t in tasks.items() if t.hparams)
+        + "). Hold: the first evaluation "
         f"step from which {k} consecutive evaluations (mean returns) are at or above the "
         "threshold; first hit: the first evaluation step at or above it; a run that never holds "
         "(reaches) it is censored at the budget (counted as the budget); held / reached: runs "
@@ -507,6 +516,31 @@ def plot_curves(path: Path, env_id: str, task: Task, per: dict) -> None:
 # ----------------------------------------------------------------------------- main
 
 
+def parse_hparams(ap, items: list[str], tasks) -> dict:
+    """``KEY=VALUE`` items as a dict (values as JSON, else strings), checked against each env's
+    agent configuration before any run starts."""
+    from torchsym.envs import get_spec
+    from torchsym.rl import DEFAULTS, DQNConfig, SACConfig
+
+    out = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep or not key:
+            ap.error(f"--hparams takes KEY=VALUE items, got {item!r}")
+        try:
+            out[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            out[key] = raw
+    for env_id in tasks:
+        spec = get_spec(env_id) if env_id not in NAMED_ONLY else None
+        cls = DQNConfig if spec is not None and spec.discrete else SACConfig
+        try:
+            cls(**{**DEFAULTS.get(env_id, {}), **out}).check()
+        except (TypeError, ValueError) as exc:
+            ap.error(f"--hparams for {env_id} ({cls.__name__}): {exc}")
+    return out
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--envs", nargs="+", default=list(DEFAULT_ENVS), choices=list(TASKS),
@@ -524,6 +558,8 @@ def main(argv=None) -> None:
     ap.add_argument("--summarise", action="store_true", help="only summarise finished runs")
     ap.add_argument("--hold", type=int, default=HOLD, metavar="K",
                     help=f"consecutive evaluations at the threshold that hold it (default {HOLD})")
+    ap.add_argument("--hparams", nargs="+", default=[], metavar="KEY=VALUE",
+                    help="overrides of torchsym.rl.DEFAULTS for every run, values as JSON (e.g. target_tau=0.005)")
     args = ap.parse_args(argv)
     if args.jobs < 1:
         ap.error(f"--jobs must be >= 1, got {args.jobs}")
@@ -533,6 +569,9 @@ def main(argv=None) -> None:
         ap.error(f"--hold must be >= 1, got {args.hold}")
     base = QUICK if args.quick else TASKS
     tasks = {e: base[e] for e in args.envs}
+    if args.hparams:
+        hparams = parse_hparams(ap, args.hparams, tasks)
+        tasks = {e: Task(**{**asdict(t), "hparams": hparams}) for e, t in tasks.items()}
     if args.seeds is not None:
         tasks = {e: Task(**{**asdict(t), "seeds": args.seeds}) for e, t in tasks.items()}
     default = ROOT / "runs" / "rl_sample_efficiency_quick" if args.quick else RESULTS

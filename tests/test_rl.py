@@ -432,6 +432,25 @@ def test_the_rl_benchmark_rejects_a_hold_below_one(capsys):
     assert "--hold must be >= 1" in capsys.readouterr().err
 
 
+def test_the_rl_benchmark_runs_with_overridden_hyper_parameters_in_their_own_folder(tmp_path, capsys):
+    """--hparams reaches every run (its config.json), the summary names it, and a folder holding
+    runs of other settings is refused rather than mixed into one table."""
+    bench = _benchmark()
+    bench.QUICK["CartPole-v1"] = bench.Task(475.0, 1, 300, 150, 1)  # a smaller quick task
+    tau = round(float(np.random.default_rng().uniform(0.01, 0.5)), 4)
+    argv = ["--quick", "--envs", "CartPole-v1", "--variants", "plain", "--jobs", "1", "--out", str(tmp_path)]
+    bench.main(argv + ["--hparams", f"target_tau={tau}"])
+    config = json.loads((tmp_path / "runs" / "CartPole-v1" / "plain" / "seed0" / "config.json").read_text())
+    assert config["hparams"]["target_tau"] == tau and config["status"] == "complete"
+    summary = next(tmp_path.glob("summary_*.md")).read_text()
+    assert f"target_tau={tau!r} over the defaults" in summary
+    with pytest.raises(SystemExit, match="use another --out"):
+        bench.main(argv)  # the same folder without the override
+    with pytest.raises(SystemExit):
+        bench.main(argv + ["--hparams", "target_tau=1.5"])
+    assert "target_tau must be None or a number in (0, 1]" in capsys.readouterr().err
+
+
 # ----------------------------------------------------------------------------- train
 
 TINY = dict(steps=300, eval_every=100, eval_episodes=2, progress=False, learning_starts=100)
@@ -551,6 +570,36 @@ def test_equivariant_targets_follow_their_online_networks():
             want.load_state_dict(t.state_dict())
             assert torch.allclose(t(s, a), want(s, a), atol=1e-6)
             assert not t.training
+
+
+@pytest.mark.parametrize("variant", ["plain", "equivariant", "canonical"])
+def test_a_polyak_dqn_target_moves_by_its_rate_after_every_update(variant):
+    """target_tau: after each update the target is (1 - tau) old + tau online, parameter by
+    parameter, and an equivariant target's cached weights follow (its outputs are those of a
+    fresh expansion of its coefficients)."""
+    from torchsym.models import frame_for
+
+    spec, group, obs_rep, act_rep = spec_reps("CartPole-v1")
+    tau = float(np.random.default_rng().uniform(0.05, 0.95))
+    torch.manual_seed(0)
+    frame = frame_for(spec, group) if variant == "canonical" else None
+    dqn = DQN(variant, obs_rep, act_rep, DQNConfig(hidden=(16, 16), target_tau=tau), frame=frame)
+    batch = random_batch(obs_rep.size, None, n=8)
+    s = torch.randn(5, obs_rep.size)
+    for _ in range(3):
+        old = [t.detach().clone() for t in dqn.target.parameters()]
+        dqn.update(batch)
+        for o, t, q in zip(old, dqn.target.parameters(), dqn.q.parameters()):
+            assert torch.allclose(t, (1 - tau) * o + tau * q, atol=1e-6)
+        with torch.no_grad():
+            want = copy.deepcopy(dqn.target).train()
+            assert torch.allclose(dqn.target(s), want(s), atol=1e-5)
+            assert not torch.allclose(dqn.target(s), dqn.q(s))
+    assert not dqn.target.training
+    with pytest.raises(ValueError, match="target_tau"):
+        DQNConfig(target_tau=0.0).check()
+    with pytest.raises(ValueError, match="target_tau"):
+        train("CartPole-v1", "plain", steps=5, target_tau=2.0, progress=False)
 
 
 def test_train_on_the_discovered_group_caches_it_and_names_what_differs(tmp_path, monkeypatch):

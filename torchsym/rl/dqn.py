@@ -5,7 +5,8 @@ One update on a batch :math:`(s, a, r, s', d)`, online network :math:`Q`, target
 .. math:: y = r + \\gamma (1 - d)\\, \\bar Q\\big(s', \\arg\\max_b Q(s', b)\\big), \\qquad
           L = \\mathrm{Huber}(Q(s, a) - y),
 
-with :math:`\\bar Q \\leftarrow Q` every ``target_every`` updates and
+with :math:`\\bar Q \\leftarrow Q` every ``target_every`` updates (or, with ``target_tau``, the
+Polyak average :math:`\\bar Q \\leftarrow (1 - \\tau) \\bar Q + \\tau Q` after every update) and
 :math:`\\varepsilon`-greedy exploration, :math:`\\varepsilon` linear from ``eps_start`` to
 ``eps_end`` over ``eps_steps`` environment steps.
 
@@ -29,7 +30,7 @@ from torch import nn
 from torchsym.groups.representations import Representation
 from torchsym.models import CanonicalQNetwork, EquivariantQNetwork, mlp
 from torchsym.nn.frames import Frame
-from torchsym.rl.config import AgentConfig
+from torchsym.rl.config import AgentConfig, int_at_least
 from torchsym.rl.variants import AgentBase, split_rows
 from torchsym.rl.replay import Batch
 
@@ -44,6 +45,10 @@ class DQNConfig(AgentConfig):
 
     Attributes:
         target_every: updates between copies of the online network into the target.
+        target_tau: ``None`` (copies every ``target_every`` updates), or a rate in ``(0, 1]``:
+            after every update the target moves that fraction of the way to the online network
+            (a Polyak average, as SAC's critics; ``target_every`` is then unused): the target
+            drifts instead of jumping to each fresh copy.
         eps_start, eps_end, eps_steps: linear exploration schedule over environment steps.
         max_grad_norm: gradient-norm clip.
     """
@@ -51,10 +56,20 @@ class DQNConfig(AgentConfig):
     batch_size: int = 64
     buffer_size: int = 50_000
     target_every: int = 200
+    target_tau: float | None = None
     eps_start: float = 1.0
     eps_end: float = 0.02
     eps_steps: int = 5000
     max_grad_norm: float = 10.0
+
+    def check(self) -> DQNConfig:
+        """``ValueError`` naming the first field out of range (see :meth:`AgentConfig.check`)."""
+        super().check()
+        int_at_least(self.target_every, "target_every", 1)
+        tau = self.target_tau
+        if tau is not None and (isinstance(tau, bool) or not isinstance(tau, (int, float)) or not 0 < tau <= 1):
+            raise ValueError(f"target_tau must be None or a number in (0, 1], got {tau!r}")
+        return self
 
 
 class DQN(AgentBase):
@@ -88,6 +103,8 @@ class DQN(AgentBase):
             self.q = mlp(obs_rep.size, self.n_actions, hidden)
         # Never trained: eval mode, so an equivariant target expands its weights once per copy.
         self.target = copy.deepcopy(self.q).requires_grad_(False).eval()
+        # in-place lerps bump the parameters' versions, so an equivariant target re-expands its weights
+        self._pairs = list(zip(self.target.parameters(), self.q.parameters()))
         self.opt = torch.optim.Adam(self.q.parameters(), lr=cfg.lr)
         self.rng = np.random.default_rng(int(seed))
         self.updates = 0
@@ -115,7 +132,8 @@ class DQN(AgentBase):
         return self.greedy(obs)
 
     def update(self, batch: Batch) -> dict[str, torch.Tensor]:
-        """One gradient step (and a target copy every ``target_every``); the detached loss."""
+        """One gradient step, then the target's copy (every ``target_every``) or Polyak step; the
+        detached loss."""
         if self.augmenter is not None:
             batch = self.augmenter(batch, self.generator)
         cfg = self.config
@@ -136,6 +154,10 @@ class DQN(AgentBase):
         nn.utils.clip_grad_norm_(self.q.parameters(), cfg.max_grad_norm)
         self.opt.step()
         self.updates += 1
-        if self.updates % cfg.target_every == 0:
+        if cfg.target_tau is not None:
+            with torch.no_grad():
+                for target, online in self._pairs:
+                    target.lerp_(online, cfg.target_tau)
+        elif self.updates % cfg.target_every == 0:
             self.target.load_state_dict(self.q.state_dict())
         return {"q_loss": loss.detach()}

@@ -426,6 +426,22 @@ def test_the_committed_rl_table_rebuilds_from_the_committed_runs(tmp_path, monke
     np.testing.assert_allclose(log["eval_return"], curve, rtol=1e-5)  # result.json's = log.csv's
 
 
+def test_the_fallback_shares_are_counted_off_the_committed_curves(monkeypatch):
+    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))  # it imports the benchmark by name
+    monkeypatch.setitem(sys.modules, "rl_sample_efficiency", _benchmark())
+    spec = importlib.util.spec_from_file_location("rl_fallback", ROOT / "benchmarks" / "rl_fallback.py")
+    fallback = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fallback)
+    seed = int(np.random.default_rng().integers(20))
+    start = int(np.random.default_rng().integers(1, 40)) * 1000
+    log = read_log(RL_RESULTS / "runs" / "CartPole-v1" / "canonical" / f"seed{seed}" / "log.csv")
+    late = log["eval_return"][log["step"] >= start]
+    shares = fallback.late_shares(RL_RESULTS, "canonical", 475.0, start)
+    assert shares[seed] == pytest.approx(float((late >= 475).mean()))
+    table = fallback.summary(RL_RESULTS, ["plain", "canonical"], start)
+    assert f"from step {start} on" in table and "| canonical | 40 |" in table
+
+
 def test_the_rl_benchmark_rejects_a_hold_below_one(capsys):
     with pytest.raises(SystemExit):
         _benchmark().main(["--summarise", "--hold", "0"])

@@ -6,7 +6,8 @@
 The first form reads the sample-efficiency benchmark's finished CartPole-v1 runs (default
 ``benchmarks/results/rl_sample_efficiency``; no training) and reports, per variant, the share of
 evaluations from step ``S`` on (default: half the budget) at or above the threshold (475): the
-mean over seeds of each run's share, with a 95 % bootstrap interval over seeds (2000 resamples),
+mean over seeds of each run's share, with a 95 % bootstrap interval over seeds (the benchmark's:
+2000 resamples),
 and the paired difference to plain on the seeds both have. A variant that stays once it gets
 there scores near 1; one that falls back and recovers scores about the share of time it spends
 at 500.
@@ -26,7 +27,7 @@ import json
 from pathlib import Path
 
 import numpy as np
-from rl_sample_efficiency import AGENTS, RESULTS, TASKS, frame_group_path, group_path, run_dir
+from rl_sample_efficiency import AGENTS, RESULTS, TASKS, bootstrap, frame_group_path, group_path, run_dir
 
 ENV = "CartPole-v1"
 X_LIMIT, THETA_LIMIT = 2.4, 12 * 2 * np.pi / 360  # gymnasium's CartPole termination bounds
@@ -42,15 +43,9 @@ def late_shares(out: Path, variant: str, threshold: float, start: int) -> dict[i
     return shares
 
 
-def bootstrap(values: np.ndarray, rng, n: int = 2000) -> tuple[float, float]:
-    idx = rng.integers(0, len(values), (n, len(values)))
-    return tuple(np.percentile(values[idx].mean(1), [2.5, 97.5]))
-
-
 def summary(out: Path, variants: list[str], start: int | None) -> str:
     task = TASKS[ENV]
     start = task.budget // 2 if start is None else start
-    rng = np.random.default_rng(0)
     plain = late_shares(out, "plain", task.threshold, start)
     lines = [f"{ENV}: share of evaluations at or above {task.threshold:g} from step {start} on "
              "(mean over seeds [95 % bootstrap]); difference to plain on shared seeds",
@@ -60,13 +55,13 @@ def summary(out: Path, variants: list[str], start: int | None) -> str:
         if not shares:
             continue
         v = np.array(list(shares.values()))
-        lo, hi = bootstrap(v, rng)
+        lo, hi = bootstrap(lambda x, _: x.mean(), v, v)
         diff = "-"
         shared = sorted(set(shares) & set(plain))
         if variant != "plain" and shared:
-            d = np.array([shares[s] - plain[s] for s in shared])
-            dlo, dhi = bootstrap(d, rng)
-            diff = f"{d.mean():+.2f} [{dlo:+.2f}, {dhi:+.2f}]"
+            a, b = np.array([shares[s] for s in shared]), np.array([plain[s] for s in shared])
+            dlo, dhi = bootstrap(lambda x, y: x.mean() - y.mean(), a, b)
+            diff = f"{a.mean() - b.mean():+.2f} [{dlo:+.2f}, {dhi:+.2f}]"
         lines.append(f"| {variant} | {len(v)} | {v.mean():.2f} [{lo:.2f}, {hi:.2f}] | {diff} |")
     return "\n".join(lines)
 

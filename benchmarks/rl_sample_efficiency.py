@@ -520,7 +520,7 @@ def parse_hparams(ap, items: list[str], tasks) -> dict:
     """``KEY=VALUE`` items as a dict (values as JSON, else strings), checked against each env's
     agent configuration before any run starts."""
     from torchsym.envs import get_spec
-    from torchsym.rl import DEFAULTS, DQNConfig, SACConfig
+    from torchsym.rl.train import _config  # what train() checks its hyper-parameters with
 
     out = {}
     for item in items:
@@ -532,12 +532,11 @@ def parse_hparams(ap, items: list[str], tasks) -> dict:
         except json.JSONDecodeError:
             out[key] = raw
     for env_id in tasks:
-        spec = get_spec(env_id) if env_id not in NAMED_ONLY else None
-        cls = DQNConfig if spec is not None and spec.discrete else SACConfig
+        discrete = env_id not in NAMED_ONLY and get_spec(env_id).discrete
         try:
-            cls(**{**DEFAULTS.get(env_id, {}), **out}).check()
-        except (TypeError, ValueError) as exc:
-            ap.error(f"--hparams for {env_id} ({cls.__name__}): {exc}")
+            _config(discrete, env_id, out)
+        except ValueError as exc:
+            ap.error(f"--hparams for {env_id}: {exc}")
     return out
 
 

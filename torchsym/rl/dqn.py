@@ -31,7 +31,7 @@ from torchsym.groups.representations import Representation
 from torchsym.models import CanonicalQNetwork, EquivariantQNetwork, mlp
 from torchsym.nn.frames import Frame
 from torchsym.rl.config import AgentConfig, int_at_least
-from torchsym.rl.variants import AgentBase, split_rows
+from torchsym.rl.variants import AgentBase, polyak_, split_rows
 from torchsym.rl.replay import Batch
 
 __all__ = ["DQN", "DQNConfig"]
@@ -103,7 +103,6 @@ class DQN(AgentBase):
             self.q = mlp(obs_rep.size, self.n_actions, hidden)
         # Never trained: eval mode, so an equivariant target expands its weights once per copy.
         self.target = copy.deepcopy(self.q).requires_grad_(False).eval()
-        # in-place lerps bump the parameters' versions, so an equivariant target re-expands its weights
         self._pairs = list(zip(self.target.parameters(), self.q.parameters()))
         self.opt = torch.optim.Adam(self.q.parameters(), lr=cfg.lr)
         self.rng = np.random.default_rng(int(seed))
@@ -155,9 +154,7 @@ class DQN(AgentBase):
         self.opt.step()
         self.updates += 1
         if cfg.target_tau is not None:
-            with torch.no_grad():
-                for target, online in self._pairs:
-                    target.lerp_(online, cfg.target_tau)
+            polyak_(self._pairs, cfg.target_tau)
         elif self.updates % cfg.target_every == 0:
             self.target.load_state_dict(self.q.state_dict())
         return {"q_loss": loss.detach()}

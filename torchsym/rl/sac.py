@@ -49,7 +49,7 @@ from torchsym.models import (
 )
 from torchsym.nn.frames import Frame
 from torchsym.rl.config import AgentConfig
-from torchsym.rl.variants import AgentBase, split_rows
+from torchsym.rl.variants import AgentBase, polyak_, split_rows
 from torchsym.rl.replay import Batch
 
 __all__ = ["SAC", "SACConfig", "squashed_sample"]
@@ -217,7 +217,5 @@ class SAC(AgentBase):
         alpha_loss.backward()
         self.alpha_opt.step()
 
-        with torch.no_grad():  # polyak average, one lerp per tensor (the fused form is private torch API)
-            for target, online in zip(self._target_params, self._critic_params):
-                target.lerp_(online, self.config.tau)
+        polyak_(zip(self._target_params, self._critic_params), self.config.tau)
         return {"q_loss": q_loss.detach(), "pi_loss": pi_loss.detach(), "alpha": alpha}

@@ -16,7 +16,7 @@ from torchsym.models import variant_widths
 from torchsym.nn.frames import Frame
 from torchsym.rl.augment import Augmenter
 
-__all__ = ["VARIANTS", "AgentBase", "check_frame", "network_inputs", "split_rows"]
+__all__ = ["VARIANTS", "AgentBase", "check_frame", "network_inputs", "polyak_", "split_rows"]
 
 VARIANTS = ("plain", "equivariant", "augment", "canonical")
 """The agent variants: plain networks, equivariant networks (weight sharing), plain networks +
@@ -41,6 +41,16 @@ def network_inputs(obs: torch.Tensor, offset: torch.Tensor, frame: Frame | None 
     canonicalised once by ``frame`` (the ``canonical`` variant) for every network that reads them."""
     s = obs - offset
     return s if frame is None else frame.canonical(s)
+
+
+@torch.no_grad()
+def polyak_(pairs, tau: float) -> None:
+    """Move each target tensor of ``(target, online)`` ``pairs`` the fraction ``tau`` of the way to
+    its online tensor, in place: one lerp per tensor (the fused multi-tensor form is private torch
+    API). The in-place update bumps the targets' versions, so an equivariant network's cached
+    weights are rebuilt."""
+    for target, online in pairs:
+        target.lerp_(online, tau)
 
 
 def split_rows(x, n: int):
